@@ -1,0 +1,94 @@
+"""Playback: the AnimationPlayer component and the AnimationSystem.
+
+Data (Clip) and playback (player) are separate, as three.js's AnimationClip and
+AnimationAction are. The playhead advances by wall-clock dt × speed, so an
+animation runs at the same speed whatever the frame rate."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.animation.clip import Clip, ClipError, ClipSampler, sampler_for
+from twin.animation.skeleton import Pose, Skeleton
+
+LOOP_MODES = ("once", "repeat", "pingpong")
+
+
+def clip_time(playhead: float, duration: float, loop: str) -> float:
+    """Map an unbounded playhead (seconds) to a time inside [0, duration]."""
+    if duration <= 0:
+        return 0.0
+    if loop == "once":
+        return float(np.clip(playhead, 0.0, duration))
+    if loop == "repeat":
+        return float(playhead % duration)
+    if loop == "pingpong":
+        phase = playhead % (2 * duration)
+        return float(phase if phase <= duration else 2 * duration - phase)
+    raise ClipError(f"unknown loop mode {loop!r}; use one of {LOOP_MODES}")
+
+
+@dataclass
+class AnimationPlayer:
+    clip: Clip
+    playhead: float = 0.0
+    speed: float = 1.0
+    playing: bool = True
+    loop: str = "repeat"
+    _sampler: ClipSampler | None = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.loop not in LOOP_MODES:
+            raise ClipError(f"unknown loop mode {self.loop!r}; use one of {LOOP_MODES}")
+
+    @property
+    def time(self) -> float:
+        """Current time inside the clip, seconds."""
+        return clip_time(self.playhead, self.clip.duration, self.loop)
+
+    def play(self) -> None:
+        if self.loop == "once" and self.playhead >= self.clip.duration:
+            self.playhead = 0.0
+        self.playing = True
+
+    def pause(self) -> None:
+        self.playing = False
+
+    def toggle(self) -> None:
+        self.pause() if self.playing else self.play()
+
+    def seek(self, t: float) -> None:
+        self.playhead = float(t)
+
+    def advance(self, dt: float) -> None:
+        if not self.playing:
+            return
+        self.playhead += dt * self.speed
+        if self.loop == "once":
+            end = self.clip.duration
+            if (self.speed >= 0 and self.playhead >= end) or (self.speed < 0 and self.playhead <= 0):
+                self.playhead = float(np.clip(self.playhead, 0.0, end))
+                self.playing = False
+
+    def sampler(self, skeleton: Skeleton) -> ClipSampler:
+        self._sampler = sampler_for(self.clip, skeleton, self._sampler)
+        return self._sampler
+
+    def sample(self, skeleton: Skeleton, at: float | None = None) -> Pose:
+        """The pose at clip time `at` (default: the current time)."""
+        return self.sampler(skeleton).sample(self.time if at is None else at)
+
+
+class AnimationSystem:
+    """Advances every player by dt and writes its pose into the entity's Rig."""
+
+    order = 50
+
+    def update(self, world, dt: float) -> None:
+        from twin.ecs.components import Rig
+
+        for _, player, rig in world.query(AnimationPlayer, Rig):
+            player.advance(dt)
+            player.sampler(rig.skeleton).sample_into(player.time, rig.pose)

@@ -1,0 +1,174 @@
+"""Skeleton (joint hierarchy + bind data) and Pose (local TRS per joint)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.errors import TwinError
+from twin.math import compose, quat_conj, quat_from_axis_angle, quat_mul, quat_rotate, twist_angle
+
+JOINT_TYPES = ("revolute", "prismatic", "fixed")
+
+
+class SkeletonError(TwinError):
+    """A skeleton is malformed or a joint name is unknown."""
+
+
+@dataclass
+class Pose:
+    """Local transforms of every joint, relative to its parent.
+
+    translations (..., J, 3), rotations (..., J, 4) as (x, y, z, w), scales (..., J, 3);
+    an optional leading axis holds many instances."""
+
+    translations: np.ndarray
+    rotations: np.ndarray
+    scales: np.ndarray
+
+    def copy(self) -> Pose:
+        return Pose(self.translations.copy(), self.rotations.copy(), self.scales.copy())
+
+    def assign(self, other: Pose) -> None:
+        """Copy other's values into this pose's arrays in place (views stay valid)."""
+        self.translations[...] = other.translations
+        self.rotations[...] = other.rotations
+        self.scales[...] = other.scales
+
+
+@dataclass
+class Skeleton:
+    joint_names: list[str]
+    parents: np.ndarray
+    rest_translations: np.ndarray
+    rest_rotations: np.ndarray
+    rest_scales: np.ndarray
+    inverse_bind: np.ndarray
+    joint_types: list[str] = field(default_factory=list)
+    joint_axes: np.ndarray | None = None
+    mimic: dict[int, tuple[int, float]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.joint_names)
+        self.parents = np.asarray(self.parents, dtype=np.int64).reshape(n)
+        self.rest_translations = np.asarray(self.rest_translations, float).reshape(n, 3)
+        self.rest_rotations = np.asarray(self.rest_rotations, float).reshape(n, 4)
+        self.rest_scales = np.asarray(self.rest_scales, float).reshape(n, 3)
+        self.inverse_bind = np.asarray(self.inverse_bind, float).reshape(n, 4, 4)
+        if not self.joint_types:
+            self.joint_types = ["fixed"] * n
+        if self.joint_axes is None:
+            self.joint_axes = np.zeros((n, 3))
+        self.joint_axes = np.asarray(self.joint_axes, float).reshape(n, 3)
+        if len(set(self.joint_names)) != n:
+            dup = sorted({j for j in self.joint_names if self.joint_names.count(j) > 1})
+            raise SkeletonError(f"duplicate joint names: {', '.join(dup)}")
+        for i, p in enumerate(self.parents):
+            if p >= i:
+                raise SkeletonError(
+                    f"joint {self.joint_names[i]!r} has parent index {p}: joints must be "
+                    "ordered parents first"
+                )
+        for i, kind in enumerate(self.joint_types):
+            if kind not in JOINT_TYPES:
+                raise SkeletonError(f"joint {self.joint_names[i]!r} has unknown type {kind!r}")
+        self._index = {name: i for i, name in enumerate(self.joint_names)}
+        # Joints grouped by depth: forward kinematics loops over levels, not joints.
+        depth = np.zeros(n, dtype=np.int64)
+        for i, p in enumerate(self.parents):
+            depth[i] = 0 if p < 0 else depth[p] + 1
+        self._levels = [np.flatnonzero(depth == d) for d in range(int(depth.max(initial=0)) + 1)]
+        self._roots = np.flatnonzero(self.parents < 0)
+        self._moving = np.array([t != "fixed" for t in self.joint_types])
+        self._revolute = np.array([t == "revolute" for t in self.joint_types])
+        self._prismatic = np.array([t == "prismatic" for t in self.joint_types])
+        mimic_items = sorted(self.mimic.items())
+        self._mimic_dst = np.array([d for d, _ in mimic_items], dtype=np.int64)
+        self._mimic_src = np.array([s for _, (s, _) in mimic_items], dtype=np.int64)
+        self._mimic_mul = np.array([m for _, (_, m) in mimic_items], dtype=float)
+
+    @property
+    def joint_count(self) -> int:
+        return len(self.joint_names)
+
+    def index(self, name: str) -> int:
+        try:
+            return self._index[name]
+        except KeyError:
+            raise SkeletonError(
+                f"unknown joint {name!r}; valid joints: {', '.join(self.joint_names)}"
+            ) from None
+
+    def indices(self, names) -> np.ndarray:
+        return np.array([self.index(n) for n in names], dtype=np.int64)
+
+    def rest_pose(self, instances: int | None = None) -> Pose:
+        lead = () if instances is None else (instances,)
+        return Pose(
+            np.broadcast_to(self.rest_translations, lead + self.rest_translations.shape).copy(),
+            np.broadcast_to(self.rest_rotations, lead + self.rest_rotations.shape).copy(),
+            np.broadcast_to(self.rest_scales, lead + self.rest_scales.shape).copy(),
+        )
+
+    def local_matrices(self, pose: Pose) -> np.ndarray:
+        return compose(pose.translations, pose.rotations, pose.scales)
+
+    def world_matrices(self, pose: Pose, root: np.ndarray | None = None, out=None) -> np.ndarray:
+        """Model-space (or root-space) joint matrices (..., J, 4, 4), one level at a time."""
+        local = self.local_matrices(pose)
+        world = local if out is None else out
+        if out is not None:
+            world[...] = local
+        if root is not None:
+            world[..., self._roots, :, :] = np.asarray(root) @ local[..., self._roots, :, :]
+        for level in self._levels[1:]:
+            world[..., level, :, :] = world[..., self.parents[level], :, :] @ local[..., level, :, :]
+        return world
+
+    def skinning_matrices(self, world: np.ndarray) -> np.ndarray:
+        return world @ self.inverse_bind
+
+    # Joint values: revolute angle (rad) about the axis relative to rest, prismatic
+    # displacement (m) along the axis relative to rest, 0 for fixed joints.
+
+    def joint_values(self, pose: Pose) -> np.ndarray:
+        delta_q = quat_mul(quat_conj(self.rest_rotations), pose.rotations)
+        safe_axes = np.where(self._moving[:, None], self.joint_axes, [1.0, 0.0, 0.0])
+        angles = twist_angle(delta_q, safe_axes)
+        # a prismatic axis is in the joint's own frame, so bring the offset into it
+        offset = quat_rotate(quat_conj(self.rest_rotations), pose.translations - self.rest_translations)
+        slide = np.sum(offset * self.joint_axes, axis=-1)
+        return np.where(self._revolute, angles, np.where(self._prismatic, slide, 0.0))
+
+    def pose_from_values(self, values, base: Pose | None = None) -> Pose:
+        """The pose with each moving joint at its value (..., J); others from base or rest."""
+        values = np.asarray(values, dtype=float)
+        pose = base.copy() if base is not None else self.rest_pose()
+        lead = values.shape[:-1]
+        if pose.rotations.shape[:-2] != lead:
+            pose = Pose(
+                np.broadcast_to(pose.translations, lead + pose.translations.shape[-2:]).copy(),
+                np.broadcast_to(pose.rotations, lead + pose.rotations.shape[-2:]).copy(),
+                np.broadcast_to(pose.scales, lead + pose.scales.shape[-2:]).copy(),
+            )
+        rev = self._revolute
+        if rev.any():
+            q = quat_from_axis_angle(self.joint_axes[rev], values[..., rev])
+            pose.rotations[..., rev, :] = quat_mul(self.rest_rotations[rev], q)
+        pri = self._prismatic
+        if pri.any():
+            shift = quat_rotate(self.rest_rotations[pri], self.joint_axes[pri] * values[..., pri, None])
+            pose.translations[..., pri, :] = self.rest_translations[pri] + shift
+        return pose
+
+    def apply_mimic(self, pose: Pose) -> None:
+        """Set each mimic joint from its source joint's value × multiplier, in place."""
+        if not len(self._mimic_dst):
+            return
+        values = self.joint_values(pose)
+        dst = self._mimic_dst
+        values[..., dst] = values[..., self._mimic_src] * self._mimic_mul
+        mimicked = self.pose_from_values(values, base=pose)
+        pose.rotations[..., dst, :] = mimicked.rotations[..., dst, :]
+        pose.translations[..., dst, :] = mimicked.translations[..., dst, :]

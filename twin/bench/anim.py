@@ -1,0 +1,2 @@
+def run(quick: bool = False) -> dict[str, float]:
+    return {}

@@ -1,0 +1,57 @@
+"""The `twin` command line. Subcommands are registered in COMMAND_MODULES only.
+
+Each listed module defines ``register(subparsers)``, which adds its parser(s)
+and sets ``func`` (a callable taking the parsed args, returning an exit code).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from twin import __version__
+from twin.errors import TwinError
+
+COMMAND_MODULES: tuple[str, ...] = (
+    "twin.animation.commands",
+    "twin.bench.command",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="twin",
+        description=(
+            "Digital twin of a DYNAMIXEL robot arm: keyframe animation of a rigged model, "
+            "GPU skinning and Phong lighting, and the same joint angles streamed to "
+            "servos (drive) or read back from them (mirror). Every command runs on "
+            "embedded defaults: the bundled OpenMANIPULATOR-X model, its default clip, "
+            "and a simulated servo bus."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"twin {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except TwinError as exc:
+        print(f"twin: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("twin: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,273 @@
+"""DYNAMIXEL Protocol 2.0 packets: CRC-16, byte stuffing, encode, decode, streaming parser.
+
+Wire format: ``FF FF FD 00 | ID | LEN_L LEN_H | INST | PARAMS... | CRC_L CRC_H`` where LEN
+counts INST, the (stuffed) params and the CRC. The CRC (polynomial 0x8005, initial 0, no
+reflection) covers every byte before it, after stuffing. Status packets have INST 0x55 and
+an error byte before their params.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from twin.errors import HardwareError
+
+HEADER = b"\xff\xff\xfd\x00"
+BROADCAST_ID = 0xFE
+MAX_ID = 0xFC
+MAX_PACKET_LENGTH = 1024  # the LEN field's largest accepted value (the SDK's buffer size)
+
+# Instructions
+PING = 0x01
+READ = 0x02
+WRITE = 0x03
+REG_WRITE = 0x04
+ACTION = 0x05
+FACTORY_RESET = 0x06
+REBOOT = 0x08
+CLEAR = 0x10
+CONTROL_TABLE_BACKUP = 0x20
+STATUS = 0x55
+SYNC_READ = 0x82
+SYNC_WRITE = 0x83
+FAST_SYNC_READ = 0x8A
+BULK_READ = 0x92
+BULK_WRITE = 0x93
+FAST_BULK_READ = 0x9A
+
+INSTRUCTION_NAMES = {
+    PING: "ping",
+    READ: "read",
+    WRITE: "write",
+    REG_WRITE: "reg write",
+    ACTION: "action",
+    FACTORY_RESET: "factory reset",
+    REBOOT: "reboot",
+    CLEAR: "clear",
+    CONTROL_TABLE_BACKUP: "control table backup",
+    STATUS: "status",
+    SYNC_READ: "sync read",
+    SYNC_WRITE: "sync write",
+    FAST_SYNC_READ: "fast sync read",
+    BULK_READ: "bulk read",
+    BULK_WRITE: "bulk write",
+    FAST_BULK_READ: "fast bulk read",
+}
+
+# Status error byte: bits 0-6 hold one error number, bit 7 is the hardware alert.
+ERR_RESULT_FAIL = 0x01
+ERR_INSTRUCTION = 0x02
+ERR_CRC = 0x03
+ERR_DATA_RANGE = 0x04
+ERR_DATA_LENGTH = 0x05
+ERR_DATA_LIMIT = 0x06
+ERR_ACCESS = 0x07
+ERR_ALERT = 0x80
+
+ERROR_NAMES = {
+    0: "no error",
+    ERR_RESULT_FAIL: "result fail",
+    ERR_INSTRUCTION: "instruction error",
+    ERR_CRC: "CRC error",
+    ERR_DATA_RANGE: "data range error",
+    ERR_DATA_LENGTH: "data length error",
+    ERR_DATA_LIMIT: "data limit error",
+    ERR_ACCESS: "access error",
+}
+
+
+class PacketError(HardwareError):
+    """A byte string is not a valid Protocol 2.0 packet."""
+
+
+class CrcMismatch(PacketError):
+    """A packet's CRC does not match its bytes."""
+
+    def __init__(self, message: str, packet_id: int, instruction: int):
+        super().__init__(message)
+        self.packet_id = packet_id
+        self.instruction = instruction
+
+
+def _make_crc_table() -> tuple[int, ...]:
+    table = []
+    for i in range(256):
+        crc = i << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
+        table.append(crc & 0xFFFF)
+    return tuple(table)
+
+
+CRC_TABLE = _make_crc_table()
+
+
+def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
+    """DYNAMIXEL CRC-16 (poly 0x8005, MSB first, initial value ``crc``) of ``data``."""
+    table = CRC_TABLE
+    for b in data:
+        crc = ((crc << 8) ^ table[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
+    return crc
+
+
+def stuff(body: bytes) -> bytes:
+    """Insert FD after every FF FF FD in ``body`` (instruction + params, after the header).
+
+    Matching starts with the header's last bytes absent, as the SDK does: only FF FF FD
+    sequences inside ``body`` count.
+    """
+    if b"\xff\xff\xfd" not in body:
+        return bytes(body)
+    return bytes(body).replace(b"\xff\xff\xfd", b"\xff\xff\xfd\xfd")
+
+
+def unstuff(body: bytes) -> bytes:
+    """Remove the FD inserted after every FF FF FD (the inverse of :func:`stuff`)."""
+    if b"\xff\xff\xfd\xfd" not in body:
+        return bytes(body)
+    return bytes(body).replace(b"\xff\xff\xfd\xfd", b"\xff\xff\xfd")
+
+
+@dataclass(frozen=True)
+class Packet:
+    """A decoded packet. ``error`` is None for instruction packets, the error byte for status."""
+
+    id: int
+    instruction: int
+    params: bytes = b""
+    error: int | None = None
+
+    @property
+    def is_status(self) -> bool:
+        return self.instruction == STATUS
+
+    def encode(self) -> bytes:
+        if self.instruction == STATUS:
+            return encode_status(self.id, self.error or 0, self.params)
+        return encode_instruction(self.id, self.instruction, self.params)
+
+
+def _frame(packet_id: int, body: bytes) -> bytes:
+    if not 0 <= packet_id <= 0xFF:
+        raise PacketError(f"packet id {packet_id} is outside 0..255")
+    stuffed = stuff(body)
+    length = len(stuffed) + 2
+    if length > 0xFFFF:
+        raise PacketError(f"packet too long ({length} bytes after the length field)")
+    head = HEADER + bytes((packet_id, length & 0xFF, length >> 8)) + stuffed
+    crc = crc16(head)
+    return head + bytes((crc & 0xFF, crc >> 8))
+
+
+def encode_instruction(packet_id: int, instruction: int, params: bytes = b"") -> bytes:
+    """Wire bytes of an instruction packet (stuffed, with CRC)."""
+    return _frame(packet_id, bytes((instruction,)) + bytes(params))
+
+
+def encode_status(packet_id: int, error: int, params: bytes = b"") -> bytes:
+    """Wire bytes of a status packet (INST 0x55, error byte, params; stuffed, with CRC)."""
+    return _frame(packet_id, bytes((STATUS, error & 0xFF)) + bytes(params))
+
+
+def decode(data: bytes) -> Packet:
+    """Decode exactly one packet (wire bytes, stuffed). Raises PacketError / CrcMismatch."""
+    data = bytes(data)
+    if len(data) < 10:
+        raise PacketError(f"packet too short ({len(data)} bytes, at least 10 needed)")
+    if data[:4] != HEADER:
+        raise PacketError(f"bad header {data[:4].hex(' ')} (expected ff ff fd 00)")
+    length = data[5] | (data[6] << 8)
+    if length < 3:
+        raise PacketError(f"length field {length} is below 3")
+    if len(data) != 7 + length:
+        raise PacketError(f"length field says {7 + length} bytes, got {len(data)}")
+    crc = data[-2] | (data[-1] << 8)
+    body_raw = data[7:-2]
+    if crc16(data[:-2]) != crc:
+        raise CrcMismatch(
+            f"CRC mismatch: packet says {crc:04x}, bytes give {crc16(data[:-2]):04x}",
+            data[4],
+            body_raw[0],
+        )
+    body = unstuff(body_raw)
+    instruction = body[0]
+    if instruction == STATUS:
+        if len(body) < 2:
+            raise PacketError("status packet without an error byte")
+        return Packet(data[4], STATUS, body[2:], body[1])
+    return Packet(data[4], instruction, body[1:])
+
+
+class PacketParser:
+    """Splits a byte stream into packets, skipping garbage and resynchronising on headers.
+
+    ``feed(data)`` returns a list of items: :class:`Packet` for good packets and
+    :class:`CrcMismatch` for framed packets whose CRC failed (a servo answers those with a
+    CRC error). Bytes that cannot start a packet are dropped and counted in ``garbage``.
+    A header whose packet never completes can be dropped with :meth:`expire`.
+    """
+
+    def __init__(self, max_length: int = MAX_PACKET_LENGTH):
+        self.max_length = max_length
+        self._buf = bytearray()
+        self.garbage = 0
+        self.crc_errors = 0
+        self.packets = 0
+
+    @property
+    def pending(self) -> int:
+        """Bytes held waiting for the rest of a packet."""
+        return len(self._buf)
+
+    def reset(self) -> None:
+        self._buf.clear()
+
+    def expire(self) -> None:
+        """Give up on the partial packet in the buffer (its header) and rescan the rest."""
+        if self._buf:
+            del self._buf[0]
+            self.garbage += 1
+
+    def feed(self, data: bytes) -> list[Packet | CrcMismatch]:
+        buf = self._buf
+        buf += data
+        out: list[Packet | CrcMismatch] = []
+        while True:
+            start = buf.find(HEADER)
+            if start < 0:
+                # keep a possible header prefix at the end
+                keep = 0
+                for k in (3, 2, 1):
+                    if len(buf) >= k and bytes(buf[-k:]) == HEADER[:k]:
+                        keep = k
+                        break
+                self.garbage += len(buf) - keep
+                del buf[: len(buf) - keep]
+                return out
+            if start:
+                self.garbage += start
+                del buf[:start]
+            if len(buf) < 7:
+                return out
+            length = buf[5] | (buf[6] << 8)
+            if length < 3 or length > self.max_length or buf[4] == 0xFD:
+                # not a real header (FF FF FD 00 inside data, or an impossible length)
+                del buf[0]
+                self.garbage += 1
+                continue
+            total = 7 + length
+            if len(buf) < total:
+                return out
+            frame = bytes(buf[:total])
+            try:
+                out.append(decode(frame))
+                self.packets += 1
+                del buf[:total]
+            except CrcMismatch as exc:
+                self.crc_errors += 1
+                out.append(exc)
+                # resync after this header only: a real packet may start inside
+                del buf[0]
+            except PacketError:
+                del buf[0]
+                self.garbage += 1

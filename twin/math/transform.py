@@ -1,0 +1,57 @@
+"""TRS compose / decompose of 4×4 column-vector matrices, vectorised."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from twin.errors import TwinError
+from twin.math.quat import quat_from_matrix, quat_to_matrix
+
+
+class DecomposeError(TwinError, ValueError):
+    """The matrix is not translation × rotation × positive scale."""
+
+
+def compose(t, q, s=None) -> np.ndarray:
+    """M = T · R · S for translations (..., 3), quaternions (..., 4), scales (..., 3)."""
+    t = np.asarray(t, dtype=float)
+    r = quat_to_matrix(q)
+    shape = np.broadcast_shapes(t.shape[:-1], r.shape[:-2])
+    m = np.zeros(shape + (4, 4))
+    if s is None:
+        m[..., :3, :3] = r
+    else:
+        m[..., :3, :3] = r * np.asarray(s, dtype=float)[..., None, :]
+    m[..., :3, 3] = t
+    m[..., 3, 3] = 1.0
+    return m
+
+
+def decompose(m, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Translation, rotation (x, y, z, w) and scale of M = T · R · S.
+
+    Raises DecomposeError when a matrix has shear, a negative determinant (a
+    mirror), a zero scale, or a projective last row: none of these is a TRS."""
+    m = np.asarray(m, dtype=float)
+    if m.shape[-2:] != (4, 4):
+        raise DecomposeError(f"expected 4×4 matrices, got shape {m.shape}")
+    if not np.allclose(m[..., 3, :], [0.0, 0.0, 0.0, 1.0], atol=tol):
+        raise DecomposeError("matrix has a projective last row; not a TRS transform")
+    t = m[..., :3, 3].copy()
+    basis = m[..., :3, :3]
+    s = np.linalg.norm(basis, axis=-2)
+    if np.any(s < tol):
+        raise DecomposeError("matrix has a zero scale axis")
+    if np.any(np.linalg.det(basis) < 0):
+        raise DecomposeError("matrix has a negative determinant (a mirror); not a rotation")
+    r = basis / s[..., None, :]
+    gram = np.swapaxes(r, -1, -2) @ r
+    off = np.abs(gram - np.eye(3)).max()
+    if off > max(tol * 10, 1e-5):
+        raise DecomposeError(f"matrix has shear (axes not orthogonal, error {off:.2e})")
+    return t, quat_from_matrix(r), s
+
+
+def invert_rigid(m) -> np.ndarray:
+    """Inverse of general affine 4×4 matrices (batched)."""
+    return np.linalg.inv(np.asarray(m, dtype=float))
