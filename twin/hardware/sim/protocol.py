@@ -8,7 +8,7 @@ an error byte before their params.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from twin.errors import HardwareError
 
@@ -83,10 +83,11 @@ class PacketError(HardwareError):
 class CrcMismatch(PacketError):
     """A packet's CRC does not match its bytes."""
 
-    def __init__(self, message: str, packet_id: int, instruction: int):
+    def __init__(self, message: str, packet_id: int, instruction: int, size: int = 0):
         super().__init__(message)
         self.packet_id = packet_id
         self.instruction = instruction
+        self.size = size  # bytes on the wire
 
 
 def _make_crc_table() -> tuple[int, ...]:
@@ -136,6 +137,7 @@ class Packet:
     instruction: int
     params: bytes = b""
     error: int | None = None
+    size: int = field(default=0, compare=False)  # bytes on the wire, when decoded
 
     @property
     def is_status(self) -> bool:
@@ -188,14 +190,15 @@ def decode(data: bytes) -> Packet:
             f"CRC mismatch: packet says {crc:04x}, bytes give {crc16(data[:-2]):04x}",
             data[4],
             body_raw[0],
+            len(data),
         )
     body = unstuff(body_raw)
     instruction = body[0]
     if instruction == STATUS:
         if len(body) < 2:
             raise PacketError("status packet without an error byte")
-        return Packet(data[4], STATUS, body[2:], body[1])
-    return Packet(data[4], instruction, body[1:])
+        return Packet(data[4], STATUS, body[2:], body[1], len(data))
+    return Packet(data[4], instruction, body[1:], None, len(data))
 
 
 class PacketParser:

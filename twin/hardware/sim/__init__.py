@@ -1,0 +1,64 @@
+"""Simulated DYNAMIXEL Protocol 2.0 servo bus, served on a pseudo-terminal.
+
+    with SimBusServer(make_bus(ids=(11, 12, 13, 14, 15))) as sim:
+        port = dynamixel_sdk.PortHandler(sim.device)   # like /dev/ttyUSB0
+        sim.bus.servo(11).move_by_hand(100)
+
+Use :class:`SimBusProcess` (same bus, separate process) when timing matters.
+"""
+
+from twin.hardware.sim.bus import (
+    DEFAULT_BAUDRATE,
+    DEFAULT_IDS,
+    DEFAULT_MODEL,
+    Faults,
+    Reply,
+    SimBus,
+    make_bus,
+)
+from twin.hardware.sim.control_table import (
+    HARDWARE_ERROR_NAMES,
+    HW_ELECTRICAL_SHOCK,
+    HW_INPUT_VOLTAGE,
+    HW_MOTOR_ENCODER,
+    HW_OVERHEATING,
+    HW_OVERLOAD,
+    MODELS,
+    ControlTableError,
+    Field,
+    ModelSpec,
+    model_spec,
+)
+from twin.hardware.sim.protocol import CrcMismatch, Packet, PacketError, PacketParser
+from twin.hardware.sim.server import SimBusProcess, SimBusServer, open_pty, wire_time
+from twin.hardware.sim.servo import SimServo
+
+__all__ = [
+    "DEFAULT_BAUDRATE",
+    "DEFAULT_IDS",
+    "DEFAULT_MODEL",
+    "HARDWARE_ERROR_NAMES",
+    "HW_ELECTRICAL_SHOCK",
+    "HW_INPUT_VOLTAGE",
+    "HW_MOTOR_ENCODER",
+    "HW_OVERHEATING",
+    "HW_OVERLOAD",
+    "MODELS",
+    "ControlTableError",
+    "CrcMismatch",
+    "Faults",
+    "Field",
+    "ModelSpec",
+    "Packet",
+    "PacketError",
+    "PacketParser",
+    "Reply",
+    "SimBus",
+    "SimBusProcess",
+    "SimBusServer",
+    "SimServo",
+    "make_bus",
+    "model_spec",
+    "open_pty",
+    "wire_time",
+]

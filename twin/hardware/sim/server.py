@@ -1,0 +1,342 @@
+"""Serve a SimBus on a pseudo-terminal, so dynamixel-sdk opens it like /dev/ttyUSB0.
+
+:class:`SimBusServer` runs the bus on a background thread of this process (for functional
+tests). :class:`SimBusProcess` runs it in a child process: the SDK busy-waits on reads, and a
+simulator sharing its GIL would distort every timing, so use the process for benchmarks.
+
+With ``true_timing`` a reply appears only when it would have finished on a real wire:
+request bytes and reply bytes at 10 bits each (8N1) at the baud rate, plus each servo's
+Return Delay Time (2 µs a unit), one transfer after another on the shared half-duplex line.
+"""
+
+from __future__ import annotations
+
+import heapq
+import multiprocessing as mp
+import os
+import select
+import threading
+import time
+import tty
+from collections.abc import Callable, Iterable
+
+from twin.errors import HardwareError
+from twin.hardware.sim import protocol as p
+from twin.hardware.sim.bus import DEFAULT_BAUDRATE, DEFAULT_IDS, DEFAULT_MODEL, SimBus, make_bus
+
+PARTIAL_PACKET_TIMEOUT_S = 0.05  # a started packet whose bytes stop coming is dropped
+
+
+def open_pty() -> tuple[int, int, str]:
+    """(master_fd, slave_fd, slave_path) of a new raw pseudo-terminal."""
+    master, slave = os.openpty()
+    tty.setraw(slave)  # no echo, no CR/LF translation before the SDK configures it
+    os.set_blocking(master, False)
+    return master, slave, os.ttyname(slave)
+
+
+def wire_time(n_bytes: int, baudrate: int) -> float:
+    """Seconds ``n_bytes`` take on an 8N1 line (10 bits a byte)."""
+    return n_bytes * 10.0 / baudrate
+
+
+class _Loop:
+    """The serving loop: read requests, let the bus answer, write replies on time."""
+
+    def __init__(self, bus: SimBus, master: int, true_timing: bool, spin: bool):
+        self.bus = bus
+        self.master = master
+        self.true_timing = true_timing
+        self.spin = spin  # busy-wait the last 200 µs (separate process only)
+        self.parser = p.PacketParser()
+        self.queue: list[tuple[float, int, bytes]] = []  # (due time, seq, bytes)
+        self.seq = 0
+        self.wire_free = 0.0  # when the half-duplex line is idle again
+        self.last_rx = 0.0
+        self.bytes_in = 0
+        self.bytes_out = 0
+
+    def _schedule(self, due: float, data: bytes) -> None:
+        self.seq += 1
+        heapq.heappush(self.queue, (due, self.seq, data))
+
+    def on_bytes(self, data: bytes, now: float) -> None:
+        self.bytes_in += len(data)
+        self.last_rx = now
+        baud = self.bus.baudrate
+        for item in self.parser.feed(data):
+            if self.true_timing:
+                t = max(now, self.wire_free) + wire_time(item.size, baud)
+            else:
+                t = now
+            for reply in self.bus.handle(item):
+                if self.true_timing:
+                    t += reply.gap_s + wire_time(len(reply.data), baud)
+                t += reply.extra_delay_s
+                self._schedule(t, reply.data)
+            if self.true_timing:
+                self.wire_free = t
+
+    def on_idle(self, now: float) -> None:
+        if self.parser.pending and now - self.last_rx > PARTIAL_PACKET_TIMEOUT_S:
+            self.parser.expire()
+            self.on_bytes(b"", now)
+
+    def next_timeout(self, now: float) -> float | None:
+        if self.queue:
+            wait = self.queue[0][0] - now
+            if self.spin:
+                wait -= 200e-6
+            return max(wait, 0.0)
+        if self.parser.pending:
+            return PARTIAL_PACKET_TIMEOUT_S
+        return None
+
+    def flush_due(self) -> None:
+        while self.queue:
+            due = self.queue[0][0]
+            now = time.perf_counter()
+            if due > now:
+                if not self.spin or due - now > 250e-6:
+                    return
+                while time.perf_counter() < due:
+                    pass
+            _, _, data = heapq.heappop(self.queue)
+            self._write(data)
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            try:
+                n = os.write(self.master, view)
+            except BlockingIOError:
+                select.select([], [self.master], [], 0.01)
+                continue
+            self.bytes_out += n
+            view = view[n:]
+
+    def run(self, stop_fd: int, extra: dict[int, Callable[[], bool]] | None = None) -> None:
+        """Serve until ``stop_fd`` is readable or an ``extra`` handler returns False."""
+        extra = extra or {}
+        fds = [self.master, stop_fd, *extra]
+        while True:
+            now = time.perf_counter()
+            timeout = self.next_timeout(now)
+            ready, _, _ = select.select(fds, [], [], timeout)
+            now = time.perf_counter()
+            if stop_fd in ready:
+                return
+            for fd in ready:
+                if fd in extra and not extra[fd]():
+                    return
+            if self.master in ready:
+                try:
+                    data = os.read(self.master, 4096)
+                except BlockingIOError:
+                    data = b""
+                except OSError:  # EIO: no slave open (cannot happen while we hold it)
+                    data = b""
+                if data:
+                    self.on_bytes(data, now)
+            self.on_idle(now)
+            self.flush_due()
+
+
+class SimBusServer:
+    """A SimBus served on a pty by a background thread. Use as a context manager.
+
+    ``device`` is the path to hand to ``dynamixel_sdk.PortHandler``. ``bus`` is the live
+    SimBus (shared with the thread; its methods are safe to call between transactions).
+    """
+
+    def __init__(self, bus: SimBus | None = None, *, true_timing: bool = False):
+        self.bus = bus if bus is not None else make_bus()
+        self.true_timing = true_timing
+        self.device: str = ""
+        self._master = self._slave = -1
+        self._stop_r = self._stop_w = -1
+        self._thread: threading.Thread | None = None
+        self._loop: _Loop | None = None
+
+    def start(self) -> SimBusServer:
+        if self._thread is not None:
+            return self
+        self._master, self._slave, self.device = open_pty()
+        self._stop_r, self._stop_w = os.pipe()
+        self._loop = _Loop(self.bus, self._master, self.true_timing, spin=False)
+        self._thread = threading.Thread(
+            target=self._loop.run, args=(self._stop_r,), name=f"sim-bus {self.device}", daemon=True
+        )
+        self._thread.start()
+        return self
+
+    @property
+    def stats(self) -> dict[str, int]:
+        loop = self._loop
+        if loop is None:
+            return {}
+        return {
+            "bytes_in": loop.bytes_in,
+            "bytes_out": loop.bytes_out,
+            "garbage": loop.parser.garbage,
+            "crc_errors": loop.parser.crc_errors,
+            **self.bus.counts,
+        }
+
+    def close(self) -> None:
+        if self._thread is None:
+            return
+        os.write(self._stop_w, b"x")
+        self._thread.join(timeout=5)
+        self._thread = None
+        for fd in (self._master, self._slave, self._stop_r, self._stop_w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._master = self._slave = self._stop_r = self._stop_w = -1
+
+    def __enter__(self) -> SimBusServer:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ---------------------------------------------------------------------- separate process
+
+
+def _child_main(conn, bus_kwargs: dict, true_timing: bool) -> None:
+    bus = make_bus(**bus_kwargs)
+    master, slave, device = open_pty()
+    loop = _Loop(bus, master, true_timing, spin=true_timing)
+    conn.send(("ready", device))
+    stop_r, stop_w = os.pipe()
+
+    def on_control() -> bool:
+        try:
+            msg = conn.recv()
+        except EOFError:
+            return False
+        if msg is None:
+            conn.send(("ok", None))
+            return False
+        method, args, kwargs = msg
+        try:
+            if method == "stats":
+                result = {"bytes_in": loop.bytes_in, "bytes_out": loop.bytes_out, **bus.counts}
+            else:
+                result = getattr(bus, method)(*args, **kwargs)
+            conn.send(("ok", result))
+        except Exception as exc:  # report to the parent instead of dying
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return True
+
+    try:
+        loop.run(stop_r, {conn.fileno(): on_control})
+    finally:
+        for fd in (master, slave, stop_r, stop_w):
+            os.close(fd)
+        conn.close()
+
+
+class _BusProxy:
+    """Calls SimBus methods in the child process: ``proc.bus.move_by_hand(11, 100)``."""
+
+    def __init__(self, proc: SimBusProcess):
+        self._proc = proc
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return lambda *args, **kwargs: self._proc.call(name, *args, **kwargs)
+
+
+class SimBusProcess:
+    """A simulated bus served on a pty by a separate process (spawned, not forked).
+
+    ``ids``/``model``/``baudrate``/``seed`` and ``servo_kwargs`` (position, return_delay,
+    reboot_time_s) build the bus as :func:`make_bus` does. ``bus`` is a proxy whose method
+    calls run on the child's SimBus and return their (picklable) results.
+    """
+
+    def __init__(
+        self,
+        ids: Iterable[int] = DEFAULT_IDS,
+        model: str | int = DEFAULT_MODEL,
+        *,
+        baudrate: int = DEFAULT_BAUDRATE,
+        true_timing: bool = True,
+        seed: int = 0,
+        models: dict[int, str] | None = None,
+        start_timeout_s: float = 30.0,
+        **servo_kwargs,
+    ):
+        self._kwargs = dict(
+            ids=tuple(ids), model=model, baudrate=baudrate, seed=seed, models=models,
+            **servo_kwargs,
+        )  # fmt: skip
+        self.true_timing = true_timing
+        self.start_timeout_s = start_timeout_s
+        self.device = ""
+        self.bus = _BusProxy(self)
+        self._proc = None
+        self._conn = None
+        self._lock = threading.Lock()
+
+    def start(self) -> SimBusProcess:
+        if self._proc is not None:
+            return self
+        # validate here so a bad model or baud rate fails in the caller, not the child
+        make_bus(**self._kwargs)
+        ctx = mp.get_context("spawn")
+        parent, child = ctx.Pipe()
+        self._proc = ctx.Process(
+            target=_child_main, args=(child, self._kwargs, self.true_timing), daemon=True,
+            name="twin-sim-bus",
+        )  # fmt: skip
+        self._proc.start()
+        child.close()
+        self._conn = parent
+        if not parent.poll(self.start_timeout_s):
+            self.close()
+            raise HardwareError("simulated bus process did not start")
+        kind, device = parent.recv()
+        self.device = device
+        return self
+
+    def call(self, method: str, *args, **kwargs):
+        if self._conn is None:
+            raise HardwareError("simulated bus process is not running")
+        with self._lock:
+            self._conn.send((method, args, kwargs))
+            kind, result = self._conn.recv()
+        if kind == "error":
+            raise HardwareError(f"simulated bus: {result}")
+        return result
+
+    def close(self) -> None:
+        if self._proc is None:
+            return
+        try:
+            if self._conn is not None:
+                with self._lock:
+                    self._conn.send(None)
+                    if self._conn.poll(5):
+                        self._conn.recv()
+        except (OSError, EOFError, BrokenPipeError):
+            pass
+        self._proc.join(timeout=5)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout=5)
+        if self._conn is not None:
+            self._conn.close()
+        self._proc = None
+        self._conn = None
+
+    def __enter__(self) -> SimBusProcess:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
