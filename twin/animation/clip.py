@@ -2,9 +2,13 @@
 
 A Track holds one joint's keyframe times (seconds, strictly increasing) and any of
 translation / rotation (x, y, z, w) / scale values, in the joint's local frame, as
-glTF and three.js keep them. A ClipSampler packs all tracks of a clip, bound to a
-skeleton, into flat arrays so that sampling every joint, or many instances at
-different times, is a handful of numpy calls with no per-joint loop."""
+glTF and three.js keep them; or joint values (an angle in radians about a revolute
+joint's axis, or a distance in metres along a prismatic one, relative to rest),
+which the sampler turns into rotations or translations with the skeleton.
+
+A ClipSampler packs all tracks of a clip, bound to a skeleton, into flat arrays
+so that sampling every joint, or many instances at different times, is a handful
+of numpy calls with no per-joint loop."""
 
 from __future__ import annotations
 
@@ -14,7 +18,7 @@ import numpy as np
 
 from twin.animation.skeleton import Pose, Skeleton
 from twin.errors import TwinError
-from twin.math import nlerp, quat_normalize, slerp
+from twin.math import quat_normalize, slerp
 
 INTERPOLATIONS = ("slerp", "lerp", "step")
 CHANNELS = ("translations", "rotations", "scales")
@@ -32,6 +36,8 @@ class Track:
     rotations: np.ndarray | None = None
     scales: np.ndarray | None = None
     interpolation: str | None = None
+    values: np.ndarray | None = None
+    value_kind: str | None = None  # "angle" or "position", with values
 
     def __post_init__(self) -> None:
         self.times = np.asarray(self.times, dtype=float).reshape(-1)
@@ -52,15 +58,47 @@ class Track:
             if name == "rotations":
                 values = quat_normalize(values)
             setattr(self, name, values)
-        if all(getattr(self, c) is None for c in CHANNELS):
-            raise ClipError("a track needs translations, rotations or scales")
+        if self.values is not None:
+            self.values = np.asarray(self.values, dtype=float).reshape(k)
+            if not np.all(np.isfinite(self.values)):
+                raise ClipError("joint values contain NaN or infinite values")
+            if self.value_kind not in ("angle", "position"):
+                raise ClipError("joint values need value_kind 'angle' or 'position'")
+            if self.rotations is not None or self.translations is not None:
+                raise ClipError("a track has joint values or rotations/translations, not both")
+        if all(getattr(self, c) is None for c in CHANNELS + ("values",)):
+            raise ClipError("a track needs translations, rotations, scales or joint values")
         if self.interpolation is not None and self.interpolation not in INTERPOLATIONS:
             raise ClipError(
                 f"unknown interpolation {self.interpolation!r}; use one of {INTERPOLATIONS}"
             )
 
     def channels(self) -> list[str]:
-        return [c for c in CHANNELS if getattr(self, c) is not None]
+        return [c for c in CHANNELS + ("values",) if getattr(self, c) is not None]
+
+    def with_arrays(self, times, **arrays) -> Track:
+        return Track(times, interpolation=self.interpolation, value_kind=self.value_kind, **arrays)
+
+    def resolved(self, skeleton: Skeleton, joint: str) -> Track:
+        """This track with joint values turned into the joint's rotations or translations."""
+        if self.values is None:
+            return self
+        j = skeleton.index(joint)
+        kind = skeleton.joint_types[j]
+        want = "revolute" if self.value_kind == "angle" else "prismatic"
+        if kind != want:
+            raise ClipError(
+                f"track {joint!r} gives {self.value_kind} values but the model's joint is {kind}"
+            )
+        values = np.zeros((len(self.times), skeleton.joint_count))
+        values[:, j] = self.values
+        pose = skeleton.pose_from_values(values)
+        arrays = {"scales": self.scales}
+        if kind == "revolute":
+            arrays["rotations"] = pose.rotations[:, j]
+        else:
+            arrays["translations"] = pose.translations[:, j]
+        return Track(self.times, interpolation=self.interpolation, **arrays)
 
 
 @dataclass
@@ -94,25 +132,29 @@ class Clip:
 
     # Editing: a keyframe is a time across all tracks (the GUI's and recorder's view).
 
-    def set_key(self, joint: str, time: float, **values) -> None:
-        """Add or replace one joint's key at time (values: translation/rotation/scale)."""
+    def set_key(self, joint: str, time: float, value_kind: str = "angle", **values) -> None:
+        """Add or replace one joint's key at time.
+
+        values: translation, rotation, scale, or value (a joint value; value_kind
+        says "angle" or "position" when this creates the track)."""
         time = float(time)
         track = self.tracks.get(joint)
         if track is None:
-            given = {f"{k}s": np.asarray(v, float)[None] for k, v in values.items()}
-            self.tracks[joint] = Track(np.array([time]), **given)
+            given = {_channel(k): np.asarray(v, float)[None] for k, v in values.items()}
+            kind = value_kind if "value" in values else None
+            self.tracks[joint] = Track(np.array([time]), value_kind=kind, **given)
             self.touch()
             return
         times = track.times
         hit = np.flatnonzero(np.isclose(times, time, atol=1e-9))
         arrays = {c: getattr(track, c) for c in track.channels()}
-        for key, value in values.items():
-            if f"{key}s" not in CHANNELS:
+        for key in values:
+            if _channel(key) not in CHANNELS + ("values",):
                 raise ClipError(f"unknown key channel {key!r}")
         if hit.size:
             i = int(hit[0])
             for key, value in values.items():
-                arr = arrays.get(f"{key}s")
+                arr = arrays.get(_channel(key))
                 if arr is None:
                     raise ClipError(f"track {joint!r} has no {key} channel")
                 arr[i] = value
@@ -121,18 +163,22 @@ class Clip:
             i = int(np.searchsorted(times, time))
             new_times = np.insert(times, i, time)
             for c, arr in arrays.items():
-                given = values.get(c[:-1])
-                fill = given if given is not None else self._sample_track(track, c, time)
+                given = values.get(_key(c))
+                fill = given if given is not None else _sample_track(track, c, time)
                 arrays[c] = np.insert(arr, i, fill, axis=0)
-        self.tracks[joint] = Track(new_times, interpolation=track.interpolation, **arrays)
+        self.tracks[joint] = track.with_arrays(new_times, **arrays)
         self.touch()
 
     def insert_keyframe(self, time: float, pose: Pose, skeleton: Skeleton) -> None:
         """Key every track's channels at time from pose (the 'add from current pose')."""
+        joint_values = skeleton.joint_values(pose)
         for joint, track in list(self.tracks.items()):
             j = skeleton.index(joint)
-            values = {c[:-1]: getattr(pose, c)[j] for c in track.channels()}
-            self.set_key(joint, time, **values)
+            keys = {
+                _key(c): joint_values[j] if c == "values" else getattr(pose, c)[j]
+                for c in track.channels()
+            }
+            self.set_key(joint, time, **keys)
 
     def delete_keyframe(self, time: float) -> None:
         for joint, track in list(self.tracks.items()):
@@ -142,7 +188,7 @@ class Clip:
             if not keep.any():
                 raise ClipError(f"cannot delete the only keyframe of track {joint!r}")
             arrays = {c: getattr(track, c)[keep] for c in track.channels()}
-            self.tracks[joint] = Track(track.times[keep], interpolation=track.interpolation, **arrays)
+            self.tracks[joint] = track.with_arrays(track.times[keep], **arrays)
         self.touch()
 
     def move_keyframe(self, old: float, new: float) -> None:
@@ -159,13 +205,31 @@ class Clip:
             if np.any(np.diff(times[order]) <= 0):
                 raise ClipError(f"track {joint!r} already has a keyframe at {new:g} s")
             arrays = {c: getattr(track, c)[order] for c in track.channels()}
-            self.tracks[joint] = Track(times[order], interpolation=track.interpolation, **arrays)
+            self.tracks[joint] = track.with_arrays(times[order], **arrays)
         self.touch()
 
-    def _sample_track(self, track: Track, channel: str, time: float) -> np.ndarray:
-        single = Clip(self.name, {"_": track}, self.interpolation)
-        sampler = ClipSampler(single, None)
-        return sampler.sample_channel(channel, np.array([time]))[0, 0]
+
+def _channel(key: str) -> str:
+    """Keyword of set_key (translation, rotation, scale, value) to Track attribute."""
+    return f"{key}s"
+
+
+def _key(channel: str) -> str:
+    return channel[:-1]
+
+
+def _sample_track(track: Track, channel: str, time: float) -> np.ndarray:
+    """One channel of one track at time, interpolated linearly (new-key fill value)."""
+    times = track.times
+    values = getattr(track, channel)
+    if channel == "rotations":
+        i = int(np.clip(np.searchsorted(times, time) - 1, 0, len(times) - 1))
+        j = min(i + 1, len(times) - 1)
+        u = 0.0 if j == i else float(np.clip((time - times[i]) / (times[j] - times[i]), 0, 1))
+        return slerp(values[i], values[j], u)
+    if values.ndim == 1:
+        return np.interp(time, times, values)
+    return np.stack([np.interp(time, times, values[:, c]) for c in range(values.shape[1])])
 
 
 class ClipSampler:
@@ -187,9 +251,14 @@ class ClipSampler:
                     f"clip {clip.name!r} animates joints the model lacks: {', '.join(missing)}; "
                     f"model joints: {', '.join(skeleton.joint_names)}"
                 )
+        resolved = {}
+        for n, t in clip.tracks.items():
+            if t.values is not None and skeleton is None:
+                raise ClipError(f"track {n!r} holds joint values: sampling it needs a skeleton")
+            resolved[n] = t.resolved(skeleton, n) if skeleton is not None else t
         self._packs = {}
         for channel in CHANNELS:
-            tracks = [(n, t) for n, t in clip.tracks.items() if getattr(t, channel) is not None]
+            tracks = [(n, t) for n, t in resolved.items() if getattr(t, channel) is not None]
             if tracks:
                 self._packs[channel] = self._pack(channel, tracks)
 
@@ -206,48 +275,67 @@ class ClipSampler:
             values.append(getattr(t, channel))
             modes.append(INTERPOLATIONS.index(t.interpolation or self.clip.interpolation))
             offset += k
-        joints = (
-            self.skeleton.indices([n for n, _ in tracks])
-            if self.skeleton is not None
-            else np.arange(len(tracks))
-        )
-        return {
-            "span": span,
+        start, end = np.array(starts), np.array(ends)
+        values = np.concatenate(values)
+        # Per key i, everything about the segment i → i+1 that does not depend on t:
+        # 1 / duration, the next key's value (sign-aligned for rotations), and for
+        # slerp the arc angle θ and 1 / sin θ. A track's last key is a segment of
+        # length zero onto itself.
+        last = np.zeros(len(all_times), dtype=bool)
+        last[end] = True
+        nxt = np.where(last, np.arange(len(all_times)), np.arange(len(all_times)) + 1)
+        seg = all_times[nxt] - all_times
+        inv_dt = np.where(seg > 0, 1.0 / np.where(seg > 0, seg, 1.0), 0.0)
+        mode = np.repeat(modes, end - start + 1)
+        inv_dt[mode == 2] = 0.0  # step holds the earlier key
+        pack = {
             "row": np.arange(len(tracks)) * span,
-            "start": np.array(starts),
-            "end": np.array(ends),
+            "first": all_times[start],
+            "last": all_times[end],
+            "start": start,
+            "end": end,
             "keys": np.concatenate(keys),
             "times": all_times,
-            "values": np.concatenate(values),
-            "mode": np.array(modes),
-            "joints": joints,
+            "inv_dt": inv_dt,
+            "v0": values,
+            "v1": values[nxt],
+            "joints": (
+                self.skeleton.indices([n for n, _ in tracks])
+                if self.skeleton is not None
+                else np.arange(len(tracks))
+            ),
         }
+        if channel == "rotations":
+            dot = np.sum(values * pack["v1"], axis=-1)
+            pack["v1"] = np.where(dot[:, None] < 0, -pack["v1"], pack["v1"])
+            theta = np.arccos(np.clip(np.abs(dot), 0.0, 1.0))
+            # nearly equal keys and lerp tracks interpolate linearly, then normalise
+            linear = (theta < 1e-3) | (mode == 1)
+            pack["theta"] = np.where(linear, 0.0, theta)
+            pack["inv_sin"] = np.where(linear, 0.0, 1.0 / np.where(linear, 1.0, np.sin(theta)))
+            pack["linear"] = linear
+        return pack
 
     def sample_channel(self, channel: str, times: np.ndarray) -> np.ndarray:
         """Values (N, T, width) of one channel's T tracks at N times."""
         p = self._packs[channel]
         times = np.asarray(times, dtype=float).reshape(-1, 1)
-        first = p["times"][p["start"]]
-        last = p["times"][p["end"]]
-        t = np.clip(times, first, last)
+        t = np.clip(times, p["first"], p["last"])
         i0 = np.searchsorted(p["keys"], t + p["row"], side="right") - 1
-        i0 = np.clip(i0, p["start"], p["end"])
-        i1 = np.minimum(i0 + 1, p["end"])
-        t0 = p["times"][i0]
-        t1 = p["times"][i1]
-        dt = t1 - t0
-        u = np.where(dt > 0, (t - t0) / np.where(dt > 0, dt, 1.0), 0.0)
-        mode = p["mode"]
-        u = np.where(mode == 2, 0.0, u)  # step holds the earlier key
-        v0 = p["values"][i0]
-        v1 = p["values"][i1]
-        if channel == "rotations":
-            out = slerp(v0, v1, u)
-            lerp_rows = mode == 1
-            if lerp_rows.any():
-                out[:, lerp_rows] = nlerp(v0[:, lerp_rows], v1[:, lerp_rows], u[:, lerp_rows])
-            return out
-        return v0 + (v1 - v0) * u[..., None]
+        np.clip(i0, p["start"], p["end"], out=i0)
+        u = (t - p["times"][i0]) * p["inv_dt"][i0]
+        v0 = np.take(p["v0"], i0, axis=0)
+        v1 = np.take(p["v1"], i0, axis=0)
+        if channel != "rotations":
+            return v0 + (v1 - v0) * u[..., None]
+        theta = p["theta"][i0]
+        linear = p["linear"][i0]
+        w0 = np.where(linear, 1.0 - u, np.sin((1.0 - u) * theta) * p["inv_sin"][i0])
+        w1 = np.where(linear, u, np.sin(u * theta) * p["inv_sin"][i0])
+        out = w0[..., None] * v0 + w1[..., None] * v1
+        if linear.any():
+            out /= np.linalg.norm(out, axis=-1, keepdims=True)
+        return out
 
     def sample(self, time: float) -> Pose:
         pose = self.sample_many(np.array([time]))

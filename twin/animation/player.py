@@ -68,7 +68,9 @@ class AnimationPlayer:
         self.playhead += dt * self.speed
         if self.loop == "once":
             end = self.clip.duration
-            if (self.speed >= 0 and self.playhead >= end) or (self.speed < 0 and self.playhead <= 0):
+            if (self.speed >= 0 and self.playhead >= end) or (
+                self.speed < 0 and self.playhead <= 0
+            ):
                 self.playhead = float(np.clip(self.playhead, 0.0, end))
                 self.playing = False
 

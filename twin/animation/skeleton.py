@@ -123,7 +123,9 @@ class Skeleton:
         if root is not None:
             world[..., self._roots, :, :] = np.asarray(root) @ local[..., self._roots, :, :]
         for level in self._levels[1:]:
-            world[..., level, :, :] = world[..., self.parents[level], :, :] @ local[..., level, :, :]
+            world[..., level, :, :] = (
+                world[..., self.parents[level], :, :] @ local[..., level, :, :]
+            )
         return world
 
     def skinning_matrices(self, world: np.ndarray) -> np.ndarray:
@@ -137,13 +139,19 @@ class Skeleton:
         safe_axes = np.where(self._moving[:, None], self.joint_axes, [1.0, 0.0, 0.0])
         angles = twist_angle(delta_q, safe_axes)
         # a prismatic axis is in the joint's own frame, so bring the offset into it
-        offset = quat_rotate(quat_conj(self.rest_rotations), pose.translations - self.rest_translations)
+        offset = quat_rotate(
+            quat_conj(self.rest_rotations), pose.translations - self.rest_translations
+        )
         slide = np.sum(offset * self.joint_axes, axis=-1)
         return np.where(self._revolute, angles, np.where(self._prismatic, slide, 0.0))
 
     def pose_from_values(self, values, base: Pose | None = None) -> Pose:
-        """The pose with each moving joint at its value (..., J); others from base or rest."""
-        values = np.asarray(values, dtype=float)
+        """The pose with each moving joint at its value (..., J); others from base or rest.
+
+        Mimic joints follow their source joint, whatever values gives for them."""
+        values = np.array(values, dtype=float)
+        if len(self._mimic_dst):
+            values[..., self._mimic_dst] = values[..., self._mimic_src] * self._mimic_mul
         pose = base.copy() if base is not None else self.rest_pose()
         lead = values.shape[:-1]
         if pose.rotations.shape[:-2] != lead:
@@ -158,7 +166,9 @@ class Skeleton:
             pose.rotations[..., rev, :] = quat_mul(self.rest_rotations[rev], q)
         pri = self._prismatic
         if pri.any():
-            shift = quat_rotate(self.rest_rotations[pri], self.joint_axes[pri] * values[..., pri, None])
+            shift = quat_rotate(
+                self.rest_rotations[pri], self.joint_axes[pri] * values[..., pri, None]
+            )
             pose.translations[..., pri, :] = self.rest_translations[pri] + shift
         return pose
 
@@ -166,9 +176,7 @@ class Skeleton:
         """Set each mimic joint from its source joint's value × multiplier, in place."""
         if not len(self._mimic_dst):
             return
-        values = self.joint_values(pose)
         dst = self._mimic_dst
-        values[..., dst] = values[..., self._mimic_src] * self._mimic_mul
-        mimicked = self.pose_from_values(values, base=pose)
+        mimicked = self.pose_from_values(self.joint_values(pose), base=pose)
         pose.rotations[..., dst, :] = mimicked.rotations[..., dst, :]
         pose.translations[..., dst, :] = mimicked.translations[..., dst, :]

@@ -102,9 +102,7 @@ class World:
         try:
             return self._components[kind][e]
         except KeyError:
-            raise EcsError(
-                f"entity {self._names[e]!r} has no {kind.__name__} component"
-            ) from None
+            raise EcsError(f"entity {self._names[e]!r} has no {kind.__name__} component") from None
 
     def try_get(self, e: Entity, kind: type[T]) -> T | None:
         self._check(e)
@@ -118,9 +116,7 @@ class World:
         try:
             return self._components[kind].pop(e)
         except KeyError:
-            raise EcsError(
-                f"entity {self._names[e]!r} has no {kind.__name__} component"
-            ) from None
+            raise EcsError(f"entity {self._names[e]!r} has no {kind.__name__} component") from None
 
     def query(self, *kinds: type) -> Iterator[tuple]:
         """(entity, component, ...) for every entity that has all the given kinds."""

@@ -73,22 +73,26 @@ def quat_to_axis_angle(q) -> tuple[np.ndarray, np.ndarray]:
     return axis, angle
 
 
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of unit quaternions."""
+def quat_to_matrix(q, out=None) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (written into out if given)."""
     q = np.asarray(q, dtype=float)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz = x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
-    m = np.stack(
-        [
-            1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
-            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
-            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
-        ],
-        axis=-1,
-    )  # fmt: skip
-    return m.reshape(q.shape[:-1] + (3, 3))
+    if out is None:
+        out = np.empty(q.shape[:-1] + (3, 3))
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    x2, y2, z2 = x + x, y + y, z + z
+    xx, yy, zz = x * x2, y * y2, z * z2
+    xy, xz, yz = x * y2, x * z2, y * z2
+    wx, wy, wz = w * x2, w * y2, w * z2
+    out[..., 0, 0] = 1.0 - (yy + zz)
+    out[..., 0, 1] = xy - wz
+    out[..., 0, 2] = xz + wy
+    out[..., 1, 0] = xy + wz
+    out[..., 1, 1] = 1.0 - (xx + zz)
+    out[..., 1, 2] = yz - wx
+    out[..., 2, 0] = xz - wy
+    out[..., 2, 1] = yz + wx
+    out[..., 2, 2] = 1.0 - (xx + yy)
+    return out
 
 
 def quat_from_matrix(m) -> np.ndarray:

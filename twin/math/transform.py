@@ -15,13 +15,12 @@ class DecomposeError(TwinError, ValueError):
 def compose(t, q, s=None) -> np.ndarray:
     """M = T · R · S for translations (..., 3), quaternions (..., 4), scales (..., 3)."""
     t = np.asarray(t, dtype=float)
-    r = quat_to_matrix(q)
-    shape = np.broadcast_shapes(t.shape[:-1], r.shape[:-2])
+    q = np.asarray(q, dtype=float)
+    shape = np.broadcast_shapes(t.shape[:-1], q.shape[:-1])
     m = np.zeros(shape + (4, 4))
-    if s is None:
-        m[..., :3, :3] = r
-    else:
-        m[..., :3, :3] = r * np.asarray(s, dtype=float)[..., None, :]
+    quat_to_matrix(np.broadcast_to(q, shape + (4,)), out=m[..., :3, :3])
+    if s is not None:
+        m[..., :3, :3] *= np.asarray(s, dtype=float)[..., None, :]
     m[..., :3, 3] = t
     m[..., 3, 3] = 1.0
     return m

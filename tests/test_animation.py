@@ -1,0 +1,194 @@
+import numpy as np
+import pytest
+
+from twin.animation import (
+    AnimationPlayer,
+    AnimationSystem,
+    Clip,
+    ClipError,
+    ClipSampler,
+    Track,
+    clip_time,
+)
+from twin.animation.skeleton import SkeletonError
+from twin.ecs import Rig, World
+from twin.math import quat_from_axis_angle, twist_angle
+
+
+def value_clip(interpolation="slerp"):
+    return Clip(
+        "test",
+        {
+            "shoulder": Track([0.0, 1.0, 3.0], values=np.radians([0, 60, -30]), value_kind="angle"),
+            "elbow": Track([0.0], values=[0.4], value_kind="angle"),  # constant track
+            "finger": Track([0.5, 1.5], values=[0.0, 0.01], value_kind="position"),
+        },
+        interpolation,
+    )
+
+
+def test_sampling_at_and_between_keyframes(arm_skeleton):
+    sk = arm_skeleton
+    s = ClipSampler(value_clip(), sk)
+    v = sk.joint_values(s.sample_many([0.0, 0.5, 1.0, 2.0, 3.0]))
+    assert np.allclose(np.degrees(v[:, sk.index("shoulder")]), [0, 30, 60, 15, -30])
+    assert np.allclose(v[:, sk.index("elbow")], 0.4)
+    assert np.allclose(v[:, sk.index("finger")], [0, 0, 0.005, 0.01, 0.01])
+    assert np.allclose(v[:, sk.index("yaw")], 0.0)  # no track: rest
+
+
+def test_sampling_clamps_outside_the_clip(arm_skeleton):
+    s = ClipSampler(value_clip(), arm_skeleton)
+    v = arm_skeleton.joint_values(s.sample_many([-5.0, 99.0]))
+    assert np.allclose(np.degrees(v[:, 2]), [0, -30])
+
+
+def test_mimic_joint_follows_its_source(arm_skeleton):
+    sk = arm_skeleton
+    v = sk.joint_values(ClipSampler(value_clip(), sk).sample(1.0))
+    assert np.isclose(v[sk.index("finger_mirror")], -v[sk.index("finger")])
+    assert v[sk.index("finger")] > 0
+
+
+def test_step_and_lerp_interpolation(arm_skeleton):
+    sk = arm_skeleton
+    step = ClipSampler(value_clip("step"), sk)
+    assert np.isclose(np.degrees(sk.joint_values(step.sample(0.99))[2]), 0.0)
+    assert np.isclose(np.degrees(sk.joint_values(step.sample(1.0))[2]), 60.0)
+    # lerp (normalised) runs at uneven angular speed, slerp at constant speed
+    q = quat_from_axis_angle([0, 0, 1.0], np.radians([0, 170]))
+    for interp, uniform in (("slerp", True), ("lerp", False)):
+        clip = Clip("r", {"shoulder": Track([0, 1.0], rotations=q)}, interp)
+        t = np.linspace(0, 1, 11)
+        ang = twist_angle(ClipSampler(clip, sk).sample_many(t).rotations[:, 2], [0, 0, 1])
+        assert np.allclose(np.diff(ang), np.radians(17), atol=1e-6) == uniform
+
+
+def test_many_instances_in_one_call_match_single_samples(arm_skeleton):
+    s = ClipSampler(value_clip(), arm_skeleton)
+    times = np.random.default_rng(0).uniform(0, 3, 40)
+    many = s.sample_many(times)
+    for i in (0, 17, 39):
+        one = s.sample(times[i])
+        assert np.allclose(many.rotations[i], one.rotations)
+        assert np.allclose(many.translations[i], one.translations)
+
+
+def test_clip_with_unknown_joint_names_the_joint(arm_skeleton):
+    clip = Clip("x", {"wrist": Track([0.0], values=[0.0], value_kind="angle")})
+    with pytest.raises(ClipError, match="wrist"):
+        ClipSampler(clip, arm_skeleton)
+    with pytest.raises(SkeletonError, match="valid joints: base, yaw"):
+        arm_skeleton.index("nope")
+
+
+def test_bad_tracks_are_refused():
+    with pytest.raises(ClipError, match="strictly increasing"):
+        Track([0.0, 0.0], values=[0, 1], value_kind="angle")
+    with pytest.raises(ClipError, match="NaN"):
+        Track([0.0, 1.0], translations=[[0, 0, 0], [np.nan, 0, 0]])
+    with pytest.raises(ClipError, match="at least one"):
+        Track([])
+
+
+def test_loop_modes():
+    assert clip_time(5.0, 2.0, "once") == 2.0
+    assert np.isclose(clip_time(5.0, 2.0, "repeat"), 1.0)
+    # ping-pong is symmetric about each turn
+    for d in (0.1, 0.7, 1.3):
+        assert np.isclose(clip_time(2.0 - d, 2.0, "pingpong"), clip_time(2.0 + d, 2.0, "pingpong"))
+        assert np.isclose(clip_time(4.0 - d, 2.0, "pingpong"), clip_time(4.0 + d, 2.0, "pingpong"))
+    assert np.isclose(clip_time(3.5, 2.0, "pingpong"), 0.5)
+
+
+def _world(arm_skeleton, clip, **player):
+    w = World()
+    w.add_system(AnimationSystem())
+    e = w.create_entity("arm")
+    rig = w.add(e, Rig(arm_skeleton))
+    p = w.add(e, AnimationPlayer(clip, **player))
+    return w, rig, p
+
+
+def test_once_clamps_and_stops_at_the_end(arm_skeleton):
+    w, rig, p = _world(arm_skeleton, value_clip(), loop="once")
+    for _ in range(40):
+        w.update(0.1)
+    assert not p.playing and p.time == 3.0
+    assert np.isclose(np.degrees(arm_skeleton.joint_values(rig.pose)[2]), -30)
+    p.play()
+    assert p.playing and p.time == 0.0
+
+
+def test_speed_two_halves_the_duration(arm_skeleton):
+    w, rig, p = _world(arm_skeleton, value_clip(), loop="once", speed=2.0)
+    steps = 0
+    while p.playing:
+        w.update(0.01)
+        steps += 1
+    assert steps == 150  # 3 s clip at speed 2 = 1.5 s of wall clock
+
+
+def test_frame_rate_does_not_change_the_pose_at_a_time(arm_skeleton):
+    poses = []
+    for fps in (30, 240):
+        w, rig, p = _world(arm_skeleton, value_clip(), loop="repeat")
+        for _ in range(int(round(2.5 * fps))):
+            w.update(1.0 / fps)
+        assert np.isclose(w.time, 2.5)
+        poses.append(rig.pose.rotations.copy())
+    assert np.allclose(poses[0], poses[1], atol=1e-9)
+
+
+def test_pause_seek_and_toggle(arm_skeleton):
+    w, rig, p = _world(arm_skeleton, value_clip())
+    p.pause()
+    w.update(1.0)
+    assert p.time == 0.0
+    p.seek(1.0)
+    w.update(0.0)
+    assert np.isclose(np.degrees(arm_skeleton.joint_values(rig.pose)[2]), 60)
+    p.toggle()
+    w.update(0.5)
+    assert np.isclose(p.time, 1.5)
+
+
+def test_editing_keyframes_changes_playback(arm_skeleton):
+    sk = arm_skeleton
+    clip = value_clip()
+    w, rig, p = _world(sk, clip)
+    p.pause()
+    # add from a pose
+    pose = sk.pose_from_values(np.radians([0, 10, 20, 5, 0, 0]))
+    clip.insert_keyframe(2.0, pose, sk)
+    p.seek(2.0)
+    w.update(0.0)
+    assert np.allclose(np.degrees(sk.joint_values(rig.pose)[1:4]), [0, 20, 5])
+    assert list(clip.keyframe_times()) == [0.0, 0.5, 1.0, 1.5, 2.0, 3.0]
+    # change one joint's key
+    clip.set_key("shoulder", 2.0, value=np.radians(45))
+    w.update(0.0)
+    assert np.isclose(np.degrees(sk.joint_values(rig.pose)[2]), 45)
+    # move it
+    clip.move_keyframe(2.0, 2.5)
+    p.seek(2.5)
+    w.update(0.0)
+    assert np.isclose(np.degrees(sk.joint_values(rig.pose)[2]), 45)
+    with pytest.raises(ClipError, match="already has a keyframe"):
+        clip.move_keyframe(2.5, 3.0)
+    # delete it: between 1.0 (60°) and 3.0 (−30°) again
+    clip.delete_keyframe(2.5)
+    w.update(0.0)
+    assert np.isclose(np.degrees(sk.joint_values(rig.pose)[2]), -30 + 90 * 0.5 / 2)
+
+
+def test_world_matrices_follow_joint_values(arm_skeleton):
+    sk = arm_skeleton
+    pose = sk.pose_from_values([0, np.pi / 2, 0, 0, 0.01, 0])
+    world = sk.world_matrices(pose)
+    # yaw 90° about +Y turns the elbow's +X offset (0.02) onto −Z
+    assert np.allclose(world[3][:3, 3], [0, 0.05 + 0.03 + 0.13, -0.02])
+    # finger slides +Z locally (now +X... rotated by yaw: +Z → +X)
+    assert np.allclose(world[4][:3, 3] - world[5][:3, 3], [0.02, 0, 0])
+    many = sk.world_matrices(sk.rest_pose(3))
+    assert many.shape == (3, 6, 4, 4)
