@@ -115,13 +115,23 @@ class _Loop:
             self.bytes_out += n
             view = view[n:]
 
-    def run(self, stop_fd: int, extra: dict[int, Callable[[], bool]] | None = None) -> None:
-        """Serve until ``stop_fd`` is readable or an ``extra`` handler returns False."""
+    def run(
+        self,
+        stop_fd: int,
+        extra: dict[int, Callable[[], bool]] | None = None,
+        until: float | None = None,
+    ) -> None:
+        """Serve until ``stop_fd`` is readable, an ``extra`` handler returns False, or the
+        perf_counter time ``until`` passes."""
         extra = extra or {}
         fds = [self.master, stop_fd, *extra]
         while True:
             now = time.perf_counter()
+            if until is not None and now >= until:
+                return
             timeout = self.next_timeout(now)
+            if until is not None:
+                timeout = min(timeout if timeout is not None else until - now, until - now)
             ready, _, _ = select.select(fds, [], [], timeout)
             now = time.perf_counter()
             if stop_fd in ready:
@@ -201,6 +211,28 @@ class SimBusServer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def serve_forever(
+    bus: SimBus,
+    *,
+    true_timing: bool = True,
+    on_ready: Callable[[str], None] | None = None,
+    duration_s: float | None = None,
+) -> None:
+    """Serve ``bus`` on a new pty in this thread (busy-waiting for exact reply times) until
+    Ctrl-C or ``duration_s``; ``on_ready(device)`` is called once the device exists."""
+    master, slave, device = open_pty()
+    stop_r, stop_w = os.pipe()
+    try:
+        loop = _Loop(bus, master, true_timing, spin=true_timing)
+        if on_ready is not None:
+            on_ready(device)
+        until = None if duration_s is None else time.perf_counter() + duration_s
+        loop.run(stop_r, until=until)
+    finally:
+        for fd in (master, slave, stop_r, stop_w):
+            os.close(fd)
 
 
 # ---------------------------------------------------------------------- separate process
