@@ -12,13 +12,17 @@ Return Delay Time (2 µs a unit), one transfer after another on the shared half-
 from __future__ import annotations
 
 import heapq
-import multiprocessing as mp
+import json
 import os
 import select
+import socket
+import subprocess
+import sys
 import threading
 import time
 import tty
 from collections.abc import Callable, Iterable
+from multiprocessing.connection import Connection
 
 from twin.errors import HardwareError
 from twin.hardware.sim import protocol as p
@@ -238,7 +242,9 @@ def serve_forever(
 # ---------------------------------------------------------------------- separate process
 
 
-def _child_main(conn, bus_kwargs: dict, true_timing: bool) -> None:
+def child_main(control_fd: int, bus_kwargs: dict, true_timing: bool) -> None:
+    """Entry of the SimBusProcess child: serve a bus, take SimBus calls on ``control_fd``."""
+    conn = Connection(control_fd)
     bus = make_bus(**bus_kwargs)
     master, slave, device = open_pty()
     loop = _Loop(bus, master, true_timing, spin=true_timing)
@@ -248,8 +254,8 @@ def _child_main(conn, bus_kwargs: dict, true_timing: bool) -> None:
     def on_control() -> bool:
         try:
             msg = conn.recv()
-        except EOFError:
-            return False
+        except (EOFError, OSError):
+            return False  # the parent is gone
         if msg is None:
             conn.send(("ok", None))
             return False
@@ -265,7 +271,7 @@ def _child_main(conn, bus_kwargs: dict, true_timing: bool) -> None:
         return True
 
     try:
-        loop.run(stop_r, {conn.fileno(): on_control})
+        loop.run(stop_r, {control_fd: on_control})
     finally:
         for fd in (master, slave, stop_r, stop_w):
             os.close(fd)
@@ -285,7 +291,7 @@ class _BusProxy:
 
 
 class SimBusProcess:
-    """A simulated bus served on a pty by a separate process (spawned, not forked).
+    """A simulated bus served on a pty by a separate process (``python -m twin.hardware.sim``).
 
     ``ids``/``model``/``baudrate``/``seed`` and ``servo_kwargs`` (position, return_delay,
     reboot_time_s) build the bus as :func:`make_bus` does. ``bus`` is a proxy whose method
@@ -312,8 +318,9 @@ class SimBusProcess:
         self.start_timeout_s = start_timeout_s
         self.device = ""
         self.bus = _BusProxy(self)
-        self._proc = None
-        self._conn = None
+        self._proc: subprocess.Popen | None = None
+        self._conn: Connection | None = None
+        self._sock: socket.socket | None = None
         self._lock = threading.Lock()
 
     def start(self) -> SimBusProcess:
@@ -321,19 +328,23 @@ class SimBusProcess:
             return self
         # validate here so a bad model or baud rate fails in the caller, not the child
         make_bus(**self._kwargs)
-        ctx = mp.get_context("spawn")
-        parent, child = ctx.Pipe()
-        self._proc = ctx.Process(
-            target=_child_main, args=(child, self._kwargs, self.true_timing), daemon=True,
-            name="twin-sim-bus",
-        )  # fmt: skip
-        self._proc.start()
-        child.close()
-        self._conn = parent
-        if not parent.poll(self.start_timeout_s):
+        ours, theirs = socket.socketpair()
+        spec = json.dumps({"bus": self._kwargs, "true_timing": self.true_timing})
+        cmd = [sys.executable, "-m", "twin.hardware.sim", "--control-fd", str(theirs.fileno())]
+        self._proc = subprocess.Popen(
+            [*cmd, "--spec", spec], pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL
+        )
+        theirs.close()
+        self._sock = ours
+        self._conn = Connection(os.dup(ours.fileno()))
+        if not self._conn.poll(self.start_timeout_s):
             self.close()
             raise HardwareError("simulated bus process did not start")
-        kind, device = parent.recv()
+        try:
+            kind, device = self._conn.recv()
+        except EOFError:
+            self.close()
+            raise HardwareError("simulated bus process exited during start") from None
         self.device = device
         return self
 
@@ -358,14 +369,18 @@ class SimBusProcess:
                         self._conn.recv()
         except (OSError, EOFError, BrokenPipeError):
             pass
-        self._proc.join(timeout=5)
-        if self._proc.is_alive():
+        try:
+            self._proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
             self._proc.terminate()
-            self._proc.join(timeout=5)
+            self._proc.wait(timeout=5)
         if self._conn is not None:
             self._conn.close()
+        if self._sock is not None:
+            self._sock.close()
         self._proc = None
         self._conn = None
+        self._sock = None
 
     def __enter__(self) -> SimBusProcess:
         return self.start()
