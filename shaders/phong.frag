@@ -1,0 +1,57 @@
+#version 330 core
+// Phong lighting, the thesis's model (one ambient light, one point light):
+//
+//   ambient  = ambientStr * ambientColor
+//   diffuse  = max(dot(n, l), 0) * lightColor
+//   specular = specularStrength * max(dot(v, r), 0)^shininess * lightColor
+//   colour   = (ambient + (diffuse + specular) * lightIntensity) * baseColour
+//
+// baseColour = material colour, times the texture when useTexture is on, times the
+// vertex colour (white unless the mesh has colours; the bone-weight colours in
+// weight view). Unlike the thesis the specular term is not multiplied by the
+// texture, and there is no highlight on a face turned away from the light.
+
+in vec3 vWorldPos;
+in vec3 vNormal;
+in vec2 vUV;
+in vec4 vColor;
+
+uniform vec3 ambientColor;
+uniform float ambientStr;
+uniform vec3 lightPos;
+uniform vec3 lightColor;
+uniform float lightIntensity;
+uniform vec3 viewPos;
+
+uniform vec4 matColor;
+uniform float shininess;        // Phong exponent (>= 1)
+uniform float specularStrength;
+uniform bool useTexture;
+uniform sampler2D baseTexture;
+uniform float alpha;            // < 1 for a translucent (ghost) rig
+uniform vec4 tint;              // rgb mixed into the base colour by tint.a
+
+out vec4 fragColor;
+
+void main()
+{
+    vec3 norm = normalize(vNormal);
+    vec3 lightDir = normalize(lightPos - vWorldPos);
+    vec3 viewDir = normalize(viewPos - vWorldPos);
+    vec3 reflectDir = reflect(-lightDir, norm);
+
+    float nDotL = dot(norm, lightDir);
+    vec3 ambient = ambientStr * ambientColor;
+    vec3 diffuse = max(nDotL, 0.0) * lightColor;
+    float spec = nDotL > 0.0 ? pow(max(dot(viewDir, reflectDir), 0.0), shininess) : 0.0;
+    vec3 specular = specularStrength * spec * lightColor;
+
+    vec4 base = matColor * vColor;
+    if (useTexture) {
+        base *= texture(baseTexture, vUV);
+    }
+    base.rgb = mix(base.rgb, tint.rgb, tint.a);
+
+    vec3 color = (ambient + (diffuse + specular) * lightIntensity) * base.rgb;
+    fragColor = vec4(color, base.a * alpha);
+}

@@ -1,0 +1,50 @@
+// Linear blend skinning with up to four influences per vertex (column vectors).
+//
+//   p' = sum_i w_i * S_i * p          S_i = world(joint_i) * inverseBind_i
+//   n' = sum_i w_i * N_i * n          N_i = inverse-transpose of S_i's upper 3x3
+//
+// All bone matrices of a frame live in one RGBA32F texture, uploaded once per frame:
+// one row per bone, texels 0..3 are the columns of S, texels 4..6 the columns of N.
+// A draw's rig starts at row boneBase; an instanced draw's instance k starts at
+// boneBase + k * bonesPerInstance, so many arms are one draw call per mesh.
+// The texture holds as many bones as GL_MAX_TEXTURE_SIZE rows (16384 on llvmpipe).
+
+uniform sampler2D bones;
+uniform int boneBase;
+uniform int bonesPerInstance;
+
+mat4 boneMatrix(int row)
+{
+    return mat4(texelFetch(bones, ivec2(0, row), 0),
+                texelFetch(bones, ivec2(1, row), 0),
+                texelFetch(bones, ivec2(2, row), 0),
+                texelFetch(bones, ivec2(3, row), 0));
+}
+
+mat3 boneNormalMatrix(int row)
+{
+    return mat3(texelFetch(bones, ivec2(4, row), 0).xyz,
+                texelFetch(bones, ivec2(5, row), 0).xyz,
+                texelFetch(bones, ivec2(6, row), 0).xyz);
+}
+
+int instanceBoneBase(int instance)
+{
+    return boneBase + instance * bonesPerInstance;
+}
+
+// Blends positions and normals by weight. The weights of a vertex sum to 1 (glTF),
+// so the blended point is affine; the normal is left unnormalised for the caller.
+void skin(vec3 position, vec3 normal, ivec4 joints, vec4 weights, int base,
+          out vec3 skinnedPosition, out vec3 skinnedNormal)
+{
+    vec4 p = vec4(0.0);
+    vec3 n = vec3(0.0);
+    for (int i = 0; i < 4; i++) {
+        int row = base + joints[i];
+        p += weights[i] * (boneMatrix(row) * vec4(position, 1.0));
+        n += weights[i] * (boneNormalMatrix(row) * normal);
+    }
+    skinnedPosition = p.xyz;
+    skinnedNormal = n;
+}

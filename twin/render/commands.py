@@ -1,0 +1,287 @@
+"""`twin view` (a window with the animation GUI) and `twin render` (images and
+animations without a display)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import ConfigError, RenderError
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"size {text!r} is not WIDTHxHEIGHT, e.g. 640x480"
+        ) from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise argparse.ArgumentTypeError(f"size {text!r}: each side must be 16..8192 pixels")
+    return w, h
+
+
+def _vec3(text: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        v = np.zeros(0)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{text!r} is not three numbers X,Y,Z")
+    return v
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not v > 0 or not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
+    return v
+
+
+def _add_scene_args(p) -> None:
+    p.add_argument("--model", metavar="FILE", help="model file (default: the bundled arm)")
+    p.add_argument("--clip", metavar="FILE", help="clip file (default: config/clips/wave.json)")
+
+
+def _add_camera_args(p) -> None:
+    g = p.add_argument_group(
+        "camera", "Default: orbit the arm from yaw 45°, pitch 20°, far enough to fit it."
+    )
+    g.add_argument("--eye", type=_vec3, metavar="X,Y,Z", help="camera position (m)")
+    g.add_argument("--target", type=_vec3, metavar="X,Y,Z", help="point looked at (m)")
+    g.add_argument("--up", type=_vec3, metavar="X,Y,Z", help="up direction (default 0,1,0)")
+    g.add_argument(
+        "--fov",
+        type=_positive,
+        metavar="DEG",
+        default=40.0,
+        help="vertical field of view (default 40)",
+    )
+    g.add_argument("--yaw", type=float, metavar="DEG", help="orbit angle about +Y, from +Z")
+    g.add_argument("--pitch", type=float, metavar="DEG", help="orbit elevation")
+    g.add_argument("--distance", type=_positive, metavar="M", help="orbit distance")
+
+
+def register(sub) -> None:
+    view = sub.add_parser(
+        "view",
+        help="open a window with the animated arm and an animation GUI",
+        description=(
+            "Open a window showing the GPU-skinned, Phong-lit arm playing its clip, with a "
+            "GUI to play, scrub and edit keyframes (per-joint sliders in degrees), move the "
+            "camera and light, and change the material. Press F1 or H in the window for its "
+            "keys; mouse: left drag orbits, right drag pans, scroll zooms."
+        ),
+    )
+    _add_scene_args(view)
+    view.add_argument(
+        "--size",
+        type=_size,
+        default=(1280, 720),
+        metavar="WxH",
+        help="window size (default 1280x720)",
+    )
+    view.add_argument("--no-gui", action="store_true", help="the arm only, no GUI panels")
+    view.add_argument(
+        "--frames", type=int, metavar="N", help="draw N frames, then exit (for a smoke test)"
+    )
+    view.add_argument(
+        "--screenshot", metavar="FILE.png", help="with --frames: save the last frame as a PNG"
+    )
+    view.set_defaults(func=run_view)
+
+    render = sub.add_parser(
+        "render",
+        help="render a PNG of one moment or pose, or a GIF / MP4 of a time range, headless",
+        description=(
+            "Render the arm without a display (OpenGL through EGL; Mesa's llvmpipe where "
+            "there is no GPU). One of: --time S (the clip at S seconds), --pose JOINT=DEG,... "
+            "(a fixed pose: degrees for revolute joints, millimetres for prismatic ones), or "
+            "--start S --end S (a GIF, or an MP4 when ffmpeg is installed, with a progress "
+            "bar on stderr)."
+        ),
+    )
+    _add_scene_args(render)
+    when = render.add_mutually_exclusive_group(required=True)
+    when.add_argument("--time", type=float, metavar="S", help="one frame of the clip at S s")
+    when.add_argument(
+        "--pose",
+        metavar="JOINT=DEG[,JOINT=DEG...]",
+        help="one frame of a fixed pose; unlisted joints stay at rest",
+    )
+    when.add_argument("--start", type=float, metavar="S", help="first time of a range (with --end)")
+    render.add_argument("--end", type=float, metavar="S", help="end time of a range (with --start)")
+    render.add_argument(
+        "--out",
+        required=True,
+        metavar="FILE",
+        help="output: .png for one frame, .gif or .mp4 for a range",
+    )
+    render.add_argument(
+        "--size", type=_size, default=(640, 480), metavar="WxH", help="image size (default 640x480)"
+    )
+    render.add_argument(
+        "--fps",
+        type=_positive,
+        default=20.0,
+        metavar="N",
+        help="frames per second of a range (default 20)",
+    )
+    render.add_argument(
+        "--samples", type=int, default=4, metavar="N", help="multisampling (default 4; 0 for none)"
+    )
+    look = render.add_argument_group("look")
+    look.add_argument(
+        "--weights", action="store_true", help="colour each vertex by its bone weights"
+    )
+    look.add_argument("--no-texture", action="store_true", help="material colours only")
+    look.add_argument("--wireframe", action="store_true", help="draw triangle edges")
+    look.add_argument("--no-floor", action="store_true", help="no floor grid")
+    _add_camera_args(render)
+    render.set_defaults(func=run_render)
+
+
+# ---------------------------------------------------------------------- helpers
+
+
+def parse_pose(text: str, skeleton) -> np.ndarray:
+    """'shoulder=30,elbow=-45' → joint values (J,) in rad / m (mm for prismatic)."""
+    movable = [n for i, n in enumerate(skeleton.joint_names) if skeleton.joint_types[i] != "fixed"]
+    values = skeleton.joint_values(skeleton.rest_pose())
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, sep, number = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise ConfigError(f"--pose: {item!r} is not JOINT=DEG")
+        if name not in movable:
+            raise ConfigError(f"--pose: unknown joint {name!r}; valid joints: {', '.join(movable)}")
+        try:
+            v = float(number)
+        except ValueError:
+            raise ConfigError(f"--pose: {name}={number!r} is not a number") from None
+        j = skeleton.index(name)
+        values[j] = math.radians(v) if skeleton.joint_types[j] == "revolute" else v * 1e-3
+    return values
+
+
+def _apply_camera(args, scene, aspect: float) -> None:
+    from twin.ecs import Camera
+    from twin.render.headless import frame_camera
+
+    cam = scene.world.get(scene.camera, Camera)
+    cam.fovy = math.radians(args.fov)
+    lo, hi = scene.bounds()
+    orbit = frame_camera(
+        cam,
+        lo,
+        hi,
+        yaw_deg=45.0 if args.yaw is None else args.yaw,
+        pitch_deg=20.0 if args.pitch is None else args.pitch,
+        aspect=aspect,
+    )
+    if args.distance is not None:
+        orbit.distance = args.distance
+    if args.target is not None:
+        orbit.target = args.target
+    orbit.apply(cam)
+    if args.eye is not None:
+        cam.eye = args.eye
+    if args.up is not None:
+        cam.up = args.up
+    if np.linalg.norm(np.asarray(cam.eye) - np.asarray(cam.target)) < 1e-9:
+        raise ConfigError("camera: --eye and --target are the same point")
+
+
+def run_render(args) -> int:
+    from twin.ecs import Rig
+    from twin.render.components import RenderSettings
+    from twin.render.headless import HeadlessRenderer, default_scene
+    from twin.render.video import Progress, check_output, save_png, write_frames
+
+    out = Path(args.out)
+    ranged = args.start is not None
+    if ranged and args.end is None:
+        raise ConfigError("--start needs --end")
+    if args.end is not None and not ranged:
+        raise ConfigError("--end goes with --start")
+    check_output(out, ranged)
+    if ranged and args.end <= args.start:
+        raise ConfigError(f"--end ({args.end:g}) must be after --start ({args.start:g})")
+
+    scene = default_scene(args.model, args.clip, animate=args.pose is None)
+    w, h = args.size
+    if args.pose is not None:
+        rig = scene.world.get(scene.rig, Rig)
+        sk = rig.skeleton
+        pose = sk.pose_from_values(parse_pose(args.pose, sk))
+        sk.apply_mimic(pose)
+        rig.pose.assign(pose)
+        scene.world.update(0.0)
+    _apply_camera(args, scene, w / h)
+
+    settings = RenderSettings(
+        shade_mode="weights" if args.weights else "material",
+        textures=not args.no_texture,
+        wireframe=args.wireframe,
+        floor=not args.no_floor,
+    )
+    with HeadlessRenderer((w, h), samples=max(args.samples, 0), settings=settings) as hr:
+        if not ranged:
+            if args.time is not None:
+                frame = next(hr.frames(scene, [args.time]))
+            else:
+                frame = hr.render(scene.world)
+            save_png(out, frame)
+            print(f"wrote {out} ({w}x{h})", file=sys.stderr)
+            return 0
+        n = int(round((args.end - args.start) * args.fps))
+        if n < 1:
+            raise ConfigError("the time range is shorter than one frame at this --fps")
+        times = args.start + np.arange(n) / args.fps
+        progress = Progress(n, label=f"render {out.name}")
+        written = write_frames(out, hr.frames(scene, times), n, args.fps, progress)
+        progress.finish()
+        print(f"wrote {out} ({written} frames, {w}x{h}, {args.fps:g} fps)", file=sys.stderr)
+    return 0
+
+
+def run_view(args) -> int:
+    from twin.render.headless import default_scene
+    from twin.render.window import Viewer
+
+    scene = default_scene(args.model, args.clip)
+    viewer = Viewer(
+        scene.world,
+        scene.rig,
+        size=args.size,
+        gui=not args.no_gui,
+        clip_path=scene.clip_path,
+        materials=scene.materials,
+        framing=scene.bounds(),
+        title="twin view",
+    )
+    if args.frames is None:
+        return viewer.run()
+    try:
+        for _ in range(max(args.frames, 1)):
+            if not viewer.step():
+                break
+        if args.screenshot and viewer.window is not None:
+            from twin.render.video import save_png
+
+            viewer.window.switch_to()
+            viewer.draw(0.0)
+            save_png(Path(args.screenshot), viewer.screenshot())
+    finally:
+        viewer.close()
+    return 0
+
+
+__all__ = ["parse_pose", "register", "run_render", "run_view", "RenderError"]

@@ -1,0 +1,46 @@
+"""Render-side components and settings (plain data)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Ghost:
+    """On a Rig entity: draw that rig translucent and tinted (a second pose beside the
+    main one, e.g. the arm's measured pose while the animation drives it)."""
+
+    alpha: float = 0.35
+    color: np.ndarray = field(default_factory=lambda: np.array([0.35, 0.75, 1.0]))
+    tint: float = 0.7  # how much of color replaces the material colour
+
+
+@dataclass
+class Hidden:
+    """On a Rig entity: do not draw it."""
+
+
+SHADE_MODES = ("material", "weights")
+
+
+@dataclass
+class RenderSettings:
+    """What the renderer draws and how; the viewer's GUI edits these."""
+
+    shade_mode: str = "material"  # or "weights": colour each vertex by its bone weights
+    textures: bool = True  # use materials' textures where they have one
+    wireframe: bool = False
+    floor: bool = True
+    sky: bool = True
+    light_marker: bool = True
+    specular_strength: float = 0.5
+    zenith_color: np.ndarray = field(default_factory=lambda: np.array([0.36, 0.52, 0.74]))
+    horizon_color: np.ndarray = field(default_factory=lambda: np.array([0.80, 0.85, 0.90]))
+    ground_color: np.ndarray = field(default_factory=lambda: np.array([0.42, 0.42, 0.44]))
+    floor_color: np.ndarray = field(default_factory=lambda: np.array([0.62, 0.63, 0.65]))
+    line_color: np.ndarray = field(default_factory=lambda: np.array([0.30, 0.32, 0.35]))
+    grid_spacing: float = 0.05  # metres between minor grid lines
+    grid_major_every: int = 5
+    light_marker_radius: float = 0.012

@@ -1,0 +1,58 @@
+"""OpenGL contexts: headless (EGL, no display needed) and the current window's."""
+
+from __future__ import annotations
+
+from twin.errors import RenderError
+
+REQUIRED_GL = 330
+
+INSTALL_HINT = (
+    "install an OpenGL driver with EGL: on Debian/Ubuntu `apt-get install libegl1 "
+    "libgl1-mesa-dri libgles2` (Mesa; llvmpipe renders on the CPU where there is no GPU), "
+    "on Fedora `dnf install mesa-libEGL mesa-dri-drivers`"
+)
+
+
+def _check_version(ctx, where: str):
+    if ctx.version_code < REQUIRED_GL:
+        version = ctx.info.get("GL_VERSION", ctx.version_code)
+        ctx.release()
+        raise RenderError(
+            f"{where} gives OpenGL {version}; twin needs OpenGL 3.3 core or newer ({INSTALL_HINT})"
+        )
+    return ctx
+
+
+def create_headless_context(backend: str = "egl"):
+    """A standalone moderngl context without a window (EGL by default).
+
+    Raises RenderError saying what to install when no OpenGL is available."""
+    try:
+        import moderngl
+    except ImportError as exc:  # pragma: no cover - moderngl is a dependency
+        raise RenderError(f"moderngl is not installed ({exc}); `pip install moderngl`") from None
+    try:
+        ctx = moderngl.create_standalone_context(require=REQUIRED_GL, backend=backend)
+    except Exception as exc:
+        raise RenderError(
+            f"no headless OpenGL context ({backend} backend): {exc}. To fix it, {INSTALL_HINT}"
+        ) from None
+    return _check_version(ctx, f"the headless {backend} context")
+
+
+def create_window_context():
+    """The moderngl context of the current (window) OpenGL context."""
+    import moderngl
+
+    try:
+        ctx = moderngl.create_context(require=REQUIRED_GL)
+    except Exception as exc:
+        raise RenderError(
+            f"cannot use the window's OpenGL context: {exc}. {INSTALL_HINT}"
+        ) from None
+    return _check_version(ctx, "the window's OpenGL context")
+
+
+def describe(ctx) -> str:
+    info = ctx.info
+    return f"{info.get('GL_RENDERER', '?')}, OpenGL {info.get('GL_VERSION', ctx.version_code)}"

@@ -1,0 +1,658 @@
+"""The viewer's GUI: a controller whose methods are the GUI's actions (tests call them),
+and the Dear ImGui panels and keys that call the same methods.
+
+Keyframe editing goes through the Clip's own editing methods (insert / delete / move
+a keyframe, set a joint's key); the AnimationSystem re-samples the edited clip, so
+an edit shows in the pose on the next frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from twin.animation import LOOP_MODES, AnimationPlayer
+from twin.ecs import Camera, Light, Rig, World
+from twin.errors import TwinError
+from twin.render.camera import OrbitCamera
+from twin.render.components import Ghost, RenderSettings
+
+FRAME_STEP = 1.0 / 30.0
+
+# (keys, action): the help overlay shows these, and the README lists them.
+KEYS: tuple[tuple[str, str], ...] = (
+    ("Space", "play / pause"),
+    ("Left / Right", "step back / forward 1/30 s (pauses)"),
+    ("Home / End", "go to the clip's start / end"),
+    ("[ / ]", "select the previous / next keyframe (and go to it)"),
+    ("K", "add a keyframe from the current pose at the current time"),
+    ("Delete", "delete the selected keyframe"),
+    ("+ / -", "play faster / slower"),
+    ("L", "cycle loop mode (once, repeat, pingpong)"),
+    ("I", "toggle slerp / lerp interpolation"),
+    ("W", "wireframe on / off"),
+    ("T", "texture on / off"),
+    ("B", "bone-weight colours on / off"),
+    ("G", "ghost arm on / off (when there is one)"),
+    ("F", "frame the arm (reset the camera)"),
+    ("Ctrl+S", "save the clip"),
+    ("F1 or H", "this help"),
+    ("Tab", "hide / show the GUI panels"),
+    ("Esc or Q", "quit"),
+    ("Left drag", "orbit the camera"),
+    ("Right drag, Shift+left drag or middle drag", "pan"),
+    ("Scroll", "zoom"),
+)
+
+
+@dataclass
+class FrameStats:
+    """Frame timing, exponentially smoothed."""
+
+    frame_ms: float = 0.0
+    cpu_ms: float = 0.0
+    fps: float = 0.0
+    frames: int = 0
+    _alpha: float = field(default=0.1, repr=False)
+
+    def add(self, frame_s: float, cpu_s: float) -> None:
+        a = 1.0 if self.frames == 0 else self._alpha
+        self.frame_ms += a * (frame_s * 1e3 - self.frame_ms)
+        self.cpu_ms += a * (cpu_s * 1e3 - self.cpu_ms)
+        self.fps = 1000.0 / self.frame_ms if self.frame_ms > 0 else 0.0
+        self.frames += 1
+
+
+class ViewerController:
+    """Every action of the viewer's GUI, as methods on the World's components.
+
+    rig: the entity with the Rig (and usually the AnimationPlayer) being edited."""
+
+    def __init__(
+        self,
+        world: World,
+        rig: int,
+        settings: RenderSettings | None = None,
+        orbit: OrbitCamera | None = None,
+        clip_path: str | Path | None = None,
+        materials=None,
+    ):
+        self.world = world
+        self.rig_entity = rig
+        self.settings = settings or RenderSettings()
+        self.camera = self._find(Camera) or Camera()
+        self.orbit = orbit or OrbitCamera.from_camera(self.camera)
+        self.clip_path = Path(clip_path) if clip_path else None
+        self.materials = list(materials or [])
+        self.selected: int | None = None
+        self.show_help = False
+        self.show_gui = True
+        self.quit_requested = False
+        self.message = ""
+        self.stats = FrameStats()
+        self.framing = None  # (lo, hi) of the arm, for "frame the arm"
+
+    def _find(self, kind):
+        for _, comp in self.world.query(kind):
+            return comp
+        return None
+
+    # --------------------------------------------------------------- components
+
+    @property
+    def rig(self) -> Rig:
+        return self.world.get(self.rig_entity, Rig)
+
+    @property
+    def skeleton(self):
+        return self.rig.skeleton
+
+    @property
+    def player(self) -> AnimationPlayer | None:
+        return self.world.try_get(self.rig_entity, AnimationPlayer)
+
+    @property
+    def clip(self):
+        p = self.player
+        return None if p is None else p.clip
+
+    def light(self, kind: str = "point") -> Light | None:
+        for _, light in self.world.query(Light):
+            if light.kind == kind:
+                return light
+        return None
+
+    def moving_joints(self) -> list[str]:
+        sk = self.skeleton
+        mimics = set(sk.mimic)
+        names = sk.joint_names
+        return [n for i, n in enumerate(names) if sk.joint_types[i] != "fixed" and i not in mimics]
+
+    # ----------------------------------------------------------------- playback
+
+    def toggle_play(self) -> None:
+        if self.player is not None:
+            self.player.toggle()
+
+    def play(self) -> None:
+        if self.player is not None:
+            self.player.play()
+
+    def pause(self) -> None:
+        if self.player is not None:
+            self.player.pause()
+
+    @property
+    def playing(self) -> bool:
+        return bool(self.player is not None and self.player.playing)
+
+    @property
+    def time(self) -> float:
+        return 0.0 if self.player is None else float(self.player.time)
+
+    @property
+    def duration(self) -> float:
+        return 0.0 if self.clip is None else float(self.clip.duration)
+
+    def seek(self, t: float) -> None:
+        if self.player is not None:
+            self.player.seek(float(np.clip(t, 0.0, max(self.duration, 0.0))))
+
+    def step(self, frames: int) -> None:
+        self.pause()
+        self.seek(self.time + frames * FRAME_STEP)
+
+    def set_speed(self, speed: float) -> None:
+        if self.player is not None:
+            self.player.speed = float(np.clip(speed, -8.0, 8.0))
+
+    def scale_speed(self, factor: float) -> None:
+        if self.player is not None:
+            self.set_speed(self.player.speed * factor)
+
+    def set_loop(self, mode: str) -> None:
+        if mode not in LOOP_MODES:
+            raise TwinError(f"unknown loop mode {mode!r}; use one of {', '.join(LOOP_MODES)}")
+        if self.player is not None:
+            t = self.time
+            self.player.loop = mode
+            self.player.seek(t)
+
+    def cycle_loop(self) -> None:
+        if self.player is not None:
+            i = LOOP_MODES.index(self.player.loop)
+            self.set_loop(LOOP_MODES[(i + 1) % len(LOOP_MODES)])
+
+    def set_interpolation(self, mode: str) -> None:
+        if mode not in ("slerp", "lerp"):
+            raise TwinError(f"unknown interpolation {mode!r}; use slerp or lerp")
+        clip = self.clip
+        if clip is not None and clip.interpolation != mode:
+            clip.interpolation = mode
+            clip.touch()
+
+    def toggle_interpolation(self) -> None:
+        clip = self.clip
+        if clip is not None:
+            self.set_interpolation("lerp" if clip.interpolation == "slerp" else "slerp")
+
+    # ---------------------------------------------------------------- keyframes
+
+    def keyframes(self) -> np.ndarray:
+        return np.zeros(0) if self.clip is None else self.clip.keyframe_times()
+
+    def select_keyframe(self, index: int | None, go: bool = True) -> None:
+        keys = self.keyframes()
+        if index is None or not len(keys):
+            self.selected = None
+            return
+        self.selected = int(np.clip(index, 0, len(keys) - 1))
+        if go:
+            self.pause()
+            self.seek(keys[self.selected])
+
+    def select_adjacent(self, direction: int) -> None:
+        keys = self.keyframes()
+        if not len(keys):
+            return
+        if self.selected is None:
+            t = self.time
+            idx = int(np.searchsorted(keys, t - 1e-9 if direction > 0 else t + 1e-9))
+            idx = idx if direction > 0 else idx - 1
+            if direction > 0 and idx < len(keys) and np.isclose(keys[idx], t):
+                idx += 1
+        else:
+            idx = self.selected + direction
+        self.select_keyframe(int(np.clip(idx, 0, len(keys) - 1)))
+
+    @property
+    def selected_time(self) -> float | None:
+        keys = self.keyframes()
+        if self.selected is None or self.selected >= len(keys):
+            return None
+        return float(keys[self.selected])
+
+    def add_keyframe(self, t: float | None = None) -> float:
+        """Key every animated joint at time t (default: now) from the current pose."""
+        clip = self.clip
+        if clip is None:
+            raise TwinError("there is no clip to add a keyframe to")
+        t = self.time if t is None else float(t)
+        clip.insert_keyframe(t, self.rig.pose, self.skeleton)
+        keys = self.keyframes()
+        self.selected = int(np.argmin(np.abs(keys - t)))
+        self.message = f"keyframe added at {t:.2f} s"
+        return t
+
+    def delete_keyframe(self) -> None:
+        t = self.selected_time
+        if t is None:
+            self.message = "no keyframe selected"
+            return
+        self.clip.delete_keyframe(t)
+        self.selected = None
+        self.message = f"keyframe at {t:.2f} s deleted"
+
+    def move_keyframe(self, new_time: float) -> None:
+        t = self.selected_time
+        if t is None:
+            self.message = "no keyframe selected"
+            return
+        new_time = max(float(new_time), 0.0)
+        self.clip.move_keyframe(t, new_time)
+        keys = self.keyframes()
+        self.selected = int(np.argmin(np.abs(keys - new_time)))
+        self.seek(new_time)
+
+    # ------------------------------------------------------------ joint values
+
+    def joint_value(self, joint: str) -> float:
+        """The joint's value in the shown pose: degrees (revolute) or mm (prismatic)."""
+        sk = self.skeleton
+        j = sk.index(joint)
+        v = float(sk.joint_values(self.rig.pose)[j])
+        return math.degrees(v) if sk.joint_types[j] == "revolute" else v * 1e3
+
+    def set_joint_value(self, joint: str, value: float) -> None:
+        """Set a joint (degrees for revolute, millimetres for prismatic) in the selected
+        keyframe, or — with no keyframe selected — in a keyframe added at the current
+        time. Without a clip, the rig's pose is set directly."""
+        sk = self.skeleton
+        j = sk.index(joint)
+        kind = sk.joint_types[j]
+        if kind == "fixed":
+            raise TwinError(f"joint {joint!r} is fixed")
+        v = math.radians(value) if kind == "revolute" else value * 1e-3
+        clip = self.clip
+        if clip is None:
+            values = sk.joint_values(self.rig.pose)
+            values[j] = v
+            pose = sk.pose_from_values(values, base=self.rig.pose)
+            sk.apply_mimic(pose)
+            self.rig.pose.assign(pose)
+            return
+        t = self.selected_time
+        if t is None:
+            t = self.add_keyframe()
+        self.pause()
+        self.seek(t)
+        pose = self.player.sample(sk, at=t)
+        values = sk.joint_values(pose)
+        values[j] = v
+        new = sk.pose_from_values(values, base=pose)
+        track = clip.tracks.get(joint)
+        if track is None:
+            clip.set_key(
+                joint, t, value_kind="angle" if kind == "revolute" else "position", value=v
+            )
+        elif track.values is not None:
+            clip.set_key(joint, t, value=v)
+        else:
+            keys = {}
+            if track.rotations is not None:
+                keys["rotation"] = new.rotations[j]
+            if track.translations is not None:
+                keys["translation"] = new.translations[j]
+            if not keys:
+                keys["value"] = v
+            clip.set_key(joint, t, **keys)
+        # show it now, not only after the next AnimationSystem update
+        self.player.sampler(sk).sample_into(self.player.time, self.rig.pose)
+
+    def save_clip(self, path: str | Path | None = None) -> Path:
+        from twin.animation.clipfile import save_clip
+
+        clip = self.clip
+        if clip is None:
+            raise TwinError("there is no clip to save")
+        target = Path(path) if path else self.clip_path
+        if target is None:
+            raise TwinError("no clip file to save to: give a path")
+        written = save_clip(clip, target)
+        self.clip_path = Path(written)
+        self.message = f"saved {written}"
+        return Path(written)
+
+    # ------------------------------------------------------------ camera, light
+
+    def sync_camera(self) -> None:
+        self.orbit.apply(self.camera)
+
+    def set_camera(self, eye=None, target=None, up=None) -> None:
+        if target is not None:
+            self.orbit.target = np.asarray(target, float)
+        if eye is not None:
+            self.orbit.set_eye(eye)
+        self.orbit.apply(self.camera)
+        if up is not None:
+            self.camera.up = np.asarray(up, float)
+
+    def frame_arm(self) -> None:
+        if self.framing is not None:
+            lo, hi = self.framing
+            self.orbit.frame(lo, hi, self.camera.fovy, self.camera.aspect)
+            self.orbit.yaw, self.orbit.pitch = math.radians(45.0), math.radians(20.0)
+        self.orbit.apply(self.camera)
+
+    def set_light(self, position=None, color=None, intensity=None) -> None:
+        light = self.light("point")
+        if light is None:
+            light = Light()
+            self.world.add(self.world.create_entity("light"), light)
+        if position is not None:
+            light.position = np.asarray(position, float)
+        if color is not None:
+            light.color = np.asarray(color, float)
+        if intensity is not None:
+            light.intensity = float(intensity)
+
+    def set_material(self, index: int = 0, color=None, shininess=None) -> None:
+        if not self.materials:
+            return
+        mat = self.materials[index]
+        if color is not None:
+            c = np.asarray(color, float)
+            base = np.asarray(mat.base_color, float).copy()
+            base[: len(c)] = c
+            mat.base_color = base
+        if shininess is not None:
+            mat.shininess = float(shininess)
+
+    # --------------------------------------------------------------- view modes
+
+    def toggle_texture(self) -> None:
+        self.settings.textures = not self.settings.textures
+
+    def toggle_wireframe(self) -> None:
+        self.settings.wireframe = not self.settings.wireframe
+
+    def toggle_weights(self) -> None:
+        s = self.settings
+        s.shade_mode = "material" if s.shade_mode == "weights" else "weights"
+
+    def toggle_ghosts(self) -> None:
+        from twin.render.components import Hidden
+
+        for e, _ in list(self.world.query(Ghost)):
+            if self.world.has(e, Hidden):
+                self.world.remove(e, Hidden)
+            else:
+                self.world.add(e, Hidden())
+
+    def toggle_help(self) -> None:
+        self.show_help = not self.show_help
+
+
+# ------------------------------------------------------------------- ImGui panels
+
+
+def _vec3_input(imgui, label: str, value) -> tuple[bool, np.ndarray]:
+    v = [float(x) for x in np.asarray(value, float)[:3]]
+    changed, out = imgui.input_float3(label, v, format="%.3f")
+    return changed, np.array(out, float)
+
+
+def draw_gui(c: ViewerController) -> None:
+    """One frame of the GUI panels (between imgui.new_frame() and imgui.render())."""
+    from imgui_bundle import imgui
+
+    if c.show_help:
+        _help_overlay(imgui)
+    if not c.show_gui:
+        return
+    imgui.set_next_window_pos((8, 8), imgui.Cond_.first_use_ever)
+    imgui.set_next_window_size((360, 640), imgui.Cond_.first_use_ever)
+    imgui.begin("twin")
+    s = c.stats
+    imgui.text(f"{s.fps:5.1f} fps   frame {s.frame_ms:5.2f} ms   cpu {s.cpu_ms:5.2f} ms")
+    if c.message:
+        imgui.text_wrapped(c.message)
+    open_ = imgui.TreeNodeFlags_.default_open
+    if c.player is not None and imgui.collapsing_header("Playback", open_):
+        _playback(imgui, c)
+    if c.clip is not None and imgui.collapsing_header("Keyframes", open_):
+        _keyframes(imgui, c)
+    if imgui.collapsing_header("Joints", open_):
+        _joints(imgui, c)
+    if imgui.collapsing_header("Camera"):
+        _camera(imgui, c)
+    if imgui.collapsing_header("Light"):
+        _light(imgui, c)
+    if imgui.collapsing_header("Material and view"):
+        _material(imgui, c)
+    imgui.end()
+
+
+def _playback(imgui, c: ViewerController) -> None:
+    p = c.player
+    if imgui.button("Pause" if p.playing else "Play"):
+        c.toggle_play()
+    imgui.same_line()
+    if imgui.button("|<"):
+        c.seek(0.0)
+    imgui.same_line()
+    if imgui.button("<"):
+        c.step(-1)
+    imgui.same_line()
+    if imgui.button(">"):
+        c.step(1)
+    imgui.same_line()
+    imgui.text(f"{c.time:6.2f} / {c.duration:.2f} s")
+    changed, speed = imgui.slider_float("speed", float(p.speed), -2.0, 4.0, "%.2fx")
+    if changed:
+        c.set_speed(speed)
+    loop_i = LOOP_MODES.index(p.loop)
+    changed, loop_i = imgui.combo("loop", loop_i, list(LOOP_MODES))
+    if changed:
+        c.set_loop(LOOP_MODES[loop_i])
+    modes = ["slerp", "lerp"]
+    cur = modes.index(c.clip.interpolation) if c.clip.interpolation in modes else 0
+    changed, cur = imgui.combo("interpolation", cur, modes)
+    if changed:
+        c.set_interpolation(modes[cur])
+    _timeline(imgui, c)
+
+
+def _timeline(imgui, c: ViewerController) -> None:
+    """A scrubber with a mark under it at every keyframe (the selected one highlighted)."""
+    dur = max(c.duration, 1e-3)
+    imgui.set_next_item_width(-1)
+    changed, t = imgui.slider_float("##timeline", c.time, 0.0, dur, "%.2f s")
+    lo = imgui.get_item_rect_min()
+    hi = imgui.get_item_rect_max()
+    if changed:
+        c.pause()
+        c.seek(t)
+    dl = imgui.get_window_draw_list()
+    y = hi.y + 2
+    grab = 6.0  # slider grab half-width: marks line up with the grab centre
+    width = hi.x - lo.x - 2 * grab
+    for i, k in enumerate(c.keyframes()):
+        x = lo.x + grab + width * float(k) / dur
+        col = (1.0, 0.8, 0.2, 1.0) if i == c.selected else (0.8, 0.8, 0.8, 1.0)
+        dl.add_triangle_filled((x, y), (x - 4, y + 7), (x + 4, y + 7), imgui.get_color_u32(col))
+    imgui.dummy((1, 10))
+
+
+def _keyframes(imgui, c: ViewerController) -> None:
+    if imgui.button("Add from pose (K)"):
+        c.add_keyframe()
+    imgui.same_line()
+    if imgui.button("Delete (Del)"):
+        try:
+            c.delete_keyframe()
+        except TwinError as exc:
+            c.message = str(exc)
+    keys = c.keyframes()
+    if imgui.begin_list_box("##keys", (-1, 6 * imgui.get_text_line_height_with_spacing())):
+        for i, k in enumerate(keys):
+            clicked, _ = imgui.selectable(f"{i:2d}   {k:7.3f} s##k{i}", i == c.selected)
+            if clicked:
+                c.select_keyframe(i)
+        imgui.end_list_box()
+    t = c.selected_time
+    if t is not None:
+        changed, new_t = imgui.input_float(
+            "time (s)", t, 0.05, 0.5, "%.3f", imgui.InputTextFlags_.enter_returns_true
+        )
+        if changed:
+            try:
+                c.move_keyframe(new_t)
+            except TwinError as exc:
+                c.message = str(exc)
+    path = str(c.clip_path) if c.clip_path else "clip.json"
+    changed, path = imgui.input_text("file", path)
+    if changed:
+        c.clip_path = Path(path)
+    if imgui.button("Save clip (Ctrl+S)"):
+        try:
+            c.save_clip()
+        except TwinError as exc:
+            c.message = str(exc)
+
+
+def _joints(imgui, c: ViewerController) -> None:
+    sk = c.skeleton
+    if c.clip is not None:
+        t = c.selected_time
+        imgui.text_disabled(
+            f"editing keyframe at {t:.2f} s" if t is not None else "moving a slider adds a keyframe"
+        )
+    for name in c.moving_joints():
+        j = sk.index(name)
+        value = c.joint_value(name)
+        if sk.joint_types[j] == "revolute":
+            changed, value = imgui.slider_float(name, value, -180.0, 180.0, "%.1f deg")
+        else:
+            changed, value = imgui.slider_float(name, value, -50.0, 50.0, "%.1f mm")
+        if changed:
+            try:
+                c.set_joint_value(name, value)
+            except TwinError as exc:
+                c.message = str(exc)
+
+
+def _camera(imgui, c: ViewerController) -> None:
+    cam = c.camera
+    ch1, eye = _vec3_input(imgui, "eye", cam.eye)
+    ch2, target = _vec3_input(imgui, "target", cam.target)
+    ch3, up = _vec3_input(imgui, "up", cam.up)
+    if ch1 or ch2 or ch3:
+        try:
+            c.set_camera(eye=eye, target=target, up=up if np.linalg.norm(up) > 0 else None)
+        except (ValueError, TwinError) as exc:
+            c.message = str(exc)
+    changed, fov = imgui.slider_float("fov", math.degrees(cam.fovy), 10.0, 100.0, "%.0f deg")
+    if changed:
+        cam.fovy = math.radians(fov)
+    if imgui.button("Frame the arm (F)"):
+        c.frame_arm()
+
+
+def _light(imgui, c: ViewerController) -> None:
+    light = c.light("point")
+    if light is None:
+        if imgui.button("Add a point light"):
+            c.set_light()
+        return
+    changed, pos = _vec3_input(imgui, "position", light.position)
+    if changed:
+        c.set_light(position=pos)
+    changed, col = imgui.color_edit3("colour", [float(x) for x in light.color[:3]])
+    if changed:
+        c.set_light(color=col)
+    changed, inten = imgui.slider_float("intensity", float(light.intensity), 0.0, 3.0)
+    if changed:
+        c.set_light(intensity=inten)
+    amb = c.light("ambient")
+    if amb is not None:
+        changed, col = imgui.color_edit3("ambient", [float(x) for x in amb.color[:3]])
+        if changed:
+            amb.color = np.array(col, float)
+        changed, v = imgui.slider_float("ambient strength", float(amb.intensity), 0.0, 1.0)
+        if changed:
+            amb.intensity = float(v)
+
+
+def _material(imgui, c: ViewerController) -> None:
+    s = c.settings
+    for i, mat in enumerate(c.materials):
+        name = getattr(mat, "name", f"material {i}")
+        if imgui.tree_node(f"{name}##m{i}"):
+            col = [float(x) for x in np.asarray(mat.base_color, float)[:3]]
+            changed, col = imgui.color_edit3("colour", col)
+            if changed:
+                c.set_material(i, color=col)
+            changed, sh = imgui.slider_float(
+                "shininess",
+                float(mat.shininess),
+                1.0,
+                256.0,
+                "%.0f",
+                imgui.SliderFlags_.logarithmic,
+            )
+            if changed:
+                c.set_material(i, shininess=sh)
+            imgui.tree_pop()
+    changed, v = imgui.checkbox("texture (T)", s.textures)
+    if changed:
+        s.textures = v
+    changed, v = imgui.checkbox("wireframe (W)", s.wireframe)
+    if changed:
+        s.wireframe = v
+    changed, v = imgui.checkbox("bone-weight colours (B)", s.shade_mode == "weights")
+    if changed:
+        s.shade_mode = "weights" if v else "material"
+    changed, v = imgui.slider_float("specular", float(s.specular_strength), 0.0, 2.0)
+    if changed:
+        s.specular_strength = v
+    for label, attr in (("floor", "floor"), ("sky", "sky"), ("light marker", "light_marker")):
+        changed, v = imgui.checkbox(label, getattr(s, attr))
+        if changed:
+            setattr(s, attr, v)
+
+
+def _help_overlay(imgui) -> None:
+    io = imgui.get_io()
+    imgui.set_next_window_pos(
+        (io.display_size.x * 0.5, io.display_size.y * 0.5), imgui.Cond_.always, (0.5, 0.5)
+    )
+    imgui.set_next_window_bg_alpha(0.85)
+    flags = (
+        imgui.WindowFlags_.no_decoration
+        | imgui.WindowFlags_.always_auto_resize
+        | imgui.WindowFlags_.no_saved_settings
+        | imgui.WindowFlags_.no_focus_on_appearing
+        | imgui.WindowFlags_.no_nav
+    )
+    imgui.begin("help", None, flags)
+    imgui.text("twin view: keys and mouse (F1 or H closes this)")
+    imgui.separator()
+    for keys, action in KEYS:
+        imgui.text(f"{keys:<12}")
+        imgui.same_line(200)
+        imgui.text(action)
+    imgui.end()

@@ -1,0 +1,160 @@
+"""Rendering without a display: the Python API behind `twin render` (and the demo).
+
+from twin.render.headless import HeadlessRenderer, default_scene
+scene = default_scene()                    # bundled arm, default clip, camera, lights
+with HeadlessRenderer((640, 480)) as hr:
+    rgba = hr.render(scene.world)          # (480, 640, 4) uint8, top row first
+    hr.image(scene.world).save("arm.png")
+    for frame in hr.frames(scene, times): ...
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from twin.animation import AnimationPlayer, AnimationSystem
+from twin.ecs import Camera, CameraSystem, Light, TransformSystem, World
+from twin.render.camera import OrbitCamera
+from twin.render.components import RenderSettings
+from twin.render.context import create_headless_context
+from twin.render.renderer import Renderer
+from twin.render.scene import SceneIndex, scene_bounds
+from twin.render.system import RenderSystem
+
+
+@dataclass
+class Scene:
+    """A World with one model: its root (Rig) entity, the model, and the clip file."""
+
+    world: World
+    rig: int
+    model: object
+    clip_path: Path | None = None
+    camera: int | None = None
+
+    @property
+    def materials(self) -> list:
+        return list(getattr(self.model, "materials", []))
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return scene_bounds(self.world)
+
+
+def default_scene(model=None, clip=None, *, animate: bool = True) -> Scene:
+    """A World with the model (a path, a loaded Model, or None for the bundled arm),
+    a player for clip (a path, a Clip, or None for the default clip; animate=False for
+    none), a camera framing the arm, an ambient and a point light, and the animation,
+    transform and camera systems."""
+    from twin.animation.clipfile import default_clip_path, load_clip
+    from twin.assets import load_model, spawn_model
+
+    if model is None or isinstance(model, str | Path):
+        model = load_model(model)
+    world = World()
+    world.add_system(AnimationSystem())
+    world.add_system(TransformSystem())
+    world.add_system(CameraSystem())
+    rig = spawn_model(world, model)
+    clip_path = None
+    if animate:
+        if clip is None or isinstance(clip, str | Path):
+            clip_path = Path(clip) if clip is not None else default_clip_path()
+            clip = load_clip(clip_path)
+        world.add(rig, AnimationPlayer(clip))
+    cam_e = world.create_entity("camera")
+    cam = world.add(cam_e, Camera())
+    world.add(world.create_entity("ambient light"), Light(kind="ambient", intensity=0.25))
+    world.add(world.create_entity("point light"), Light(kind="point"))
+    world.update(0.0)
+    scene = Scene(world, rig, model, clip_path, cam_e)
+    lo, hi = scene.bounds()
+    frame_camera(cam, lo, hi)
+    return scene
+
+
+def frame_camera(
+    cam: Camera, lo, hi, yaw_deg: float = 45.0, pitch_deg: float = 20.0, aspect: float = 4 / 3
+) -> OrbitCamera:
+    """Aim a Camera at the box [lo, hi] from yaw / pitch, far enough to fit it."""
+    orbit = OrbitCamera(yaw=np.radians(yaw_deg), pitch=np.radians(pitch_deg))
+    orbit.frame(lo, hi, cam.fovy, aspect)
+    orbit.apply(cam)
+    return orbit
+
+
+class HeadlessRenderer:
+    """A Renderer on its own EGL context and offscreen framebuffer."""
+
+    def __init__(
+        self, size=(640, 480), samples: int = 4, settings: RenderSettings | None = None, ctx=None
+    ):
+        self._own_ctx = ctx is None
+        self.ctx = ctx or create_headless_context()
+        self.renderer = Renderer(self.ctx, size=size, samples=samples, settings=settings)
+        self.system = RenderSystem(self.renderer)
+
+    @property
+    def settings(self) -> RenderSettings:
+        return self.renderer.settings
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.renderer.size
+
+    @property
+    def index(self) -> SceneIndex:
+        return self.system.index
+
+    def render(self, world: World) -> np.ndarray:
+        """Draw the World as it is now; (H, W, 4) uint8 RGBA, top row first."""
+        self.system.update(world, 0.0)
+        return self.renderer.read()
+
+    def image(self, world: World):
+        from PIL import Image
+
+        return Image.fromarray(self.render(world))
+
+    render_to_image = image
+
+    def frames(self, scene: Scene, times: Iterable[float]) -> Iterator[np.ndarray]:
+        """One image per clip time: every player is paused at t, then the animation and
+        transform systems run, then the frame is drawn."""
+        world = scene.world
+        anim, transforms = AnimationSystem(), TransformSystem()
+        for t in times:
+            for _, player in world.query(AnimationPlayer):
+                player.pause()
+                player.seek(float(t))
+            anim.update(world, 0.0)
+            transforms.update(world, 0.0)
+            yield self.render(world)
+
+    def release(self) -> None:
+        self.renderer.release()
+        if self._own_ctx:
+            self.ctx.release()
+
+    def __enter__(self) -> HeadlessRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def render_image(world: World, size=(640, 480), samples: int = 4, settings=None) -> np.ndarray:
+    """One frame of world on a fresh headless context."""
+    with HeadlessRenderer(size, samples, settings) as hr:
+        return hr.render(world)
+
+
+def render_frames(
+    scene: Scene, times, size=(640, 480), samples: int = 4, settings=None
+) -> Iterator[np.ndarray]:
+    """Frames of scene at the given clip times, on a fresh headless context."""
+    with HeadlessRenderer(size, samples, settings) as hr:
+        yield from hr.frames(scene, times)

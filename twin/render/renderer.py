@@ -1,0 +1,589 @@
+"""The moderngl renderer: GPU-skinned, Phong-lit rigs over a floor grid and a sky.
+
+One Renderer owns every GL resource it uses; they are created once (meshes and
+textures on first sight, cached by object) and only the bone texture and uniforms
+change per frame. The same code draws into a window's framebuffer or into an
+offscreen one (headless EGL).
+
+Per frame (``draw``): every rig's skinning matrices (world(joint) × inverse bind, in
+world space) go into one float texture in one write; rigs with the same meshes and
+materials are drawn instanced, one draw call per mesh whatever the number of arms.
+"""
+
+from __future__ import annotations
+
+import colorsys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.errors import RenderError
+from twin.math import look_at, perspective
+from twin.render.components import SHADE_MODES, RenderSettings
+from twin.render.shaders import build_program
+
+BONE_TEXELS = 8  # per bone row: 4 columns of S, 3 columns of its normal matrix, 1 spare
+PALETTE_SIZE = 32
+
+
+def weight_palette(n: int = PALETTE_SIZE) -> np.ndarray:
+    """Distinct colours (n, 3) for the bone-weight view; joint j uses colour j % 32."""
+    hues = (np.arange(n) * 0.618033988749895 + 0.05) % 1.0
+    return np.array([colorsys.hsv_to_rgb(h, 0.75, 0.95) for h in hues], dtype=np.float32)
+
+
+def pack_bones(skinning: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Bone matrices (N, 4, 4) → texture rows (N, 8, 4) float32: the 4 columns of S,
+    then the 3 columns of the inverse-transpose of its upper 3×3 (the normal matrix)."""
+    s = np.asarray(skinning, dtype=np.float64)
+    n = s.shape[0]
+    if out is None:
+        out = np.zeros((n, BONE_TEXELS, 4), dtype=np.float32)
+    out[:, 0:4, :] = np.swapaxes(s, 1, 2)
+    a = s[:, :3, :3]
+    try:
+        inv = np.linalg.inv(a)
+    except np.linalg.LinAlgError:
+        inv = np.linalg.pinv(a)
+    # columns of inv(A)^T are the rows of inv(A)
+    out[:, 4:7, :3] = inv
+    out[:, 4:7, 3] = 0.0
+    return out
+
+
+def _mat_bytes(m: np.ndarray) -> bytes:
+    """A numpy (column-vector) matrix as the column-major bytes GLSL expects."""
+    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
+
+
+@dataclass
+class View:
+    """Camera matrices and position for one frame."""
+
+    view: np.ndarray
+    proj: np.ndarray
+    eye: np.ndarray
+
+    @property
+    def view_proj(self) -> np.ndarray:
+        return self.proj @ self.view
+
+    @classmethod
+    def look(cls, eye, target, up=(0, 1, 0), fovy=0.698, aspect=4 / 3, near=0.01, far=50.0):
+        return cls(look_at(eye, target, up), perspective(fovy, aspect, near, far), np.asarray(eye))
+
+
+@dataclass
+class Lighting:
+    """The thesis's lights: one ambient term, one point light."""
+
+    ambient_color: np.ndarray = field(default_factory=lambda: np.array([1.0, 1.0, 1.0]))
+    ambient_strength: float = 0.25
+    light_position: np.ndarray = field(default_factory=lambda: np.array([0.6, 1.0, 0.8]))
+    light_color: np.ndarray = field(default_factory=lambda: np.array([1.0, 1.0, 1.0]))
+    light_intensity: float = 1.0
+
+
+@dataclass
+class MaterialParams:
+    """What the shader needs of a material (duck-typed from assets' Material)."""
+
+    base_color: np.ndarray
+    shininess: float = 32.0
+    texture_path: str | None = None
+
+    @classmethod
+    def of(cls, material) -> MaterialParams:
+        if material is None:
+            return cls(np.array([0.7, 0.7, 0.72, 1.0]))
+        if isinstance(material, MaterialParams):
+            return material
+        color = np.asarray(getattr(material, "base_color", (0.7, 0.7, 0.72, 1.0)), float)
+        if color.shape == (3,):
+            color = np.append(color, 1.0)
+        path = getattr(material, "texture_path", None)
+        return cls(color, float(getattr(material, "shininess", 32.0)), path)
+
+    def key(self) -> tuple:
+        return (self.base_color.tobytes(), self.shininess, str(self.texture_path))
+
+
+@dataclass
+class RigDraw:
+    """One rig to draw: its skinning matrices and its (mesh, material) pairs."""
+
+    skinning: np.ndarray  # (J, 4, 4), world(joint) @ inverse_bind, world space
+    meshes: list  # [(SkinnedMesh, material-like)]
+    ghost: object | None = None  # a Ghost component, or None for an opaque rig
+
+
+class GpuMesh:
+    """A skinned mesh's vertex and index buffers, uploaded once."""
+
+    def __init__(self, ctx, mesh, programs: dict):
+        positions = np.ascontiguousarray(mesh.positions, dtype=np.float32).reshape(-1, 3)
+        n = positions.shape[0]
+        normals = getattr(mesh, "normals", None)
+        normals = np.zeros((n, 3), np.float32) if normals is None else normals
+        uvs = getattr(mesh, "uvs", None)
+        uvs = np.zeros((n, 2), np.float32) if uvs is None else uvs
+        joints = getattr(mesh, "joints", None)
+        weights = getattr(mesh, "weights", None)
+        if joints is None or weights is None:
+            joints = np.zeros((n, 4), np.int32)
+            weights = np.tile(np.array([1, 0, 0, 0], np.float32), (n, 1))
+        colors = getattr(mesh, "colors", None)
+        if colors is None:
+            colors = np.ones((n, 4), np.float32)
+        colors = np.asarray(colors, np.float32)
+        if colors.shape[1] == 3:
+            colors = np.concatenate([colors, np.ones((n, 1), np.float32)], axis=1)
+        joints = np.asarray(joints).reshape(n, -1)
+        weights = np.asarray(weights, np.float32).reshape(n, -1)
+        if joints.shape[1] < 4:  # pad fewer influences with zero weights
+            pad = 4 - joints.shape[1]
+            joints = np.pad(joints, ((0, 0), (0, pad)))
+            weights = np.pad(weights, ((0, 0), (0, pad)))
+        self.vertex_count = n
+        self.max_joint = int(joints.max(initial=0))
+        self.buffers = {
+            "inPosition": (ctx.buffer(positions.tobytes()), "3f"),
+            "inNormal": (ctx.buffer(np.asarray(normals, np.float32).tobytes()), "3f"),
+            "inUV": (ctx.buffer(np.asarray(uvs, np.float32).tobytes()), "2f"),
+            "inJoints": (ctx.buffer(np.asarray(joints[:, :4], np.int32).tobytes()), "4i"),
+            "inWeights": (ctx.buffer(np.ascontiguousarray(weights[:, :4]).tobytes()), "4f"),
+            "inColor": (ctx.buffer(colors.tobytes()), "4f"),
+        }
+        indices = getattr(mesh, "indices", None)
+        self.index_count = 0
+        self.index_buffer = None
+        if indices is not None:
+            idx = np.ascontiguousarray(indices, dtype=np.uint32).reshape(-1)
+            self.index_count = idx.size
+            self.index_buffer = ctx.buffer(idx.tobytes())
+        self.vaos = {}
+        for name, prog in programs.items():
+            content = [(b, fmt, attr) for attr, (b, fmt) in self.buffers.items() if attr in prog]
+            ib = self.index_buffer if name != "feedback" else None
+            self.vaos[name] = ctx.vertex_array(prog, content, index_buffer=ib, index_element_size=4)
+
+    def release(self) -> None:
+        for vao in self.vaos.values():
+            vao.release()
+        for buf, _ in self.buffers.values():
+            buf.release()
+        if self.index_buffer is not None:
+            self.index_buffer.release()
+
+
+def _uv_sphere(rings: int = 8, segments: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    theta = np.linspace(0, np.pi, rings + 1)
+    phi = np.linspace(0, 2 * np.pi, segments + 1)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    verts = np.stack([np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], -1).reshape(-1, 3)
+    idx = []
+    for r in range(rings):
+        for s in range(segments):
+            a = r * (segments + 1) + s
+            b = a + segments + 1
+            idx += [(a, b, a + 1), (a + 1, b, b + 1)]
+    return verts.astype(np.float32), np.array(idx, np.uint32)
+
+
+class Renderer:
+    """Draws frames on a moderngl context.
+
+    target: a moderngl Framebuffer (e.g. ``ctx.screen``) or None for an offscreen one
+    of ``size`` (with ``samples``-times multisampling, resolved on read)."""
+
+    def __init__(self, ctx, size=(640, 480), samples: int = 0, settings=None, target=None):
+        self.ctx = ctx
+        self.settings = settings or RenderSettings()
+        self.lighting = Lighting()
+        self.programs = {
+            "skinned": build_program(ctx, "skinned.vert", "phong.frag"),
+            "feedback": build_program(
+                ctx, "skin_feedback.vert", varyings=("outPosition", "outNormal")
+            ),
+        }
+        self.sky_program = build_program(ctx, "sky.vert", "sky.frag")
+        self.floor_program = build_program(ctx, "floor.vert", "floor.frag")
+        self.marker_program = build_program(ctx, "marker.vert", "marker.frag")
+        self._meshes: dict[int, tuple[object, GpuMesh]] = {}
+        self._textures: dict[str, object] = {}
+        self._bone_capacity = 0
+        self._bone_texture = None
+        self._bone_rows = np.zeros((0, BONE_TEXELS, 4), np.float32)
+        self._ensure_bone_capacity(256)
+        prog = self.programs["skinned"]
+        prog["weightPalette"].write(weight_palette().tobytes())
+        prog["bones"].value = 1
+        prog["baseTexture"].value = 0
+        self.programs["feedback"]["bones"].value = 1
+        self._white = ctx.texture((1, 1), 4, bytes([255, 255, 255, 255]))
+
+        self._sky_vao = ctx.vertex_array(self.sky_program, [])
+        corners = np.array([-1, -1, 1, -1, -1, 1, 1, 1], np.float32)
+        self._floor_vbo = ctx.buffer(corners.tobytes())
+        self._floor_vao = ctx.vertex_array(
+            self.floor_program, [(self._floor_vbo, "2f", "inCorner")]
+        )
+        sv, si = _uv_sphere()
+        self._sphere_vbo = ctx.buffer(sv.tobytes())
+        self._sphere_ibo = ctx.buffer(si.tobytes())
+        self._sphere_vao = ctx.vertex_array(
+            self.marker_program,
+            [(self._sphere_vbo, "3f", "inPosition")],
+            index_buffer=self._sphere_ibo,
+            index_element_size=4,
+        )
+        self.draw_calls = 0  # of the last frame (for tests and the FPS overlay)
+
+        self._own_target = target is None
+        self.samples = samples
+        self.size = tuple(int(v) for v in size)
+        self._fbo = None
+        self._resolve = None
+        if target is None:
+            self._make_offscreen(self.size, samples)
+        else:
+            self.target = target
+
+    # ----------------------------------------------------------------- resources
+
+    def _make_offscreen(self, size, samples) -> None:
+        ctx = self.ctx
+        for obj in (self._fbo, self._resolve):
+            if obj is not None:
+                for att in (*obj.color_attachments, obj.depth_attachment):
+                    if att is not None:
+                        att.release()
+                obj.release()
+        max_samples = ctx.info.get("GL_MAX_SAMPLES", 0) or 0
+        samples = min(int(samples), int(max_samples)) if samples else 0
+        self._fbo = ctx.framebuffer(
+            color_attachments=[ctx.renderbuffer(size, 4, samples=samples)],
+            depth_attachment=ctx.depth_renderbuffer(size, samples=samples),
+        )
+        self._resolve = None
+        if samples:
+            self._resolve = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4)])
+        self.target = self._fbo
+        self.size = tuple(size)
+        self.samples = samples
+
+    def resize(self, size) -> None:
+        size = tuple(int(v) for v in size)
+        if self._own_target and size != self.size:
+            self._make_offscreen(size, self.samples)
+        self.size = size
+
+    def _ensure_bone_capacity(self, rows: int) -> None:
+        if rows <= self._bone_capacity:
+            return
+        limit = int(self.ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384))
+        if rows > limit:
+            raise RenderError(
+                f"{rows} bones exceed this GL's texture height limit of {limit} bones a frame"
+            )
+        capacity = min(limit, max(rows, 2 * self._bone_capacity, 256))
+        if self._bone_texture is not None:
+            self._bone_texture.release()
+        tex = self.ctx.texture((BONE_TEXELS, capacity), 4, dtype="f4")
+        tex.filter = (self.ctx.NEAREST if hasattr(self.ctx, "NEAREST") else 0x2600,) * 2
+        tex.repeat_x = tex.repeat_y = False
+        self._bone_texture = tex
+        self._bone_capacity = capacity
+        self._bone_rows = np.zeros((capacity, BONE_TEXELS, 4), np.float32)
+
+    def gpu_mesh(self, mesh) -> GpuMesh:
+        """The GPU buffers of a mesh, created on first use (keyed by the mesh object)."""
+        entry = self._meshes.get(id(mesh))
+        if entry is None or entry[0] is not mesh:
+            gm = GpuMesh(self.ctx, mesh, self.programs)
+            self._meshes[id(mesh)] = (mesh, gm)
+            return gm
+        return entry[1]
+
+    def texture(self, path) -> object:
+        key = str(path)
+        tex = self._textures.get(key)
+        if tex is None:
+            from PIL import Image, UnidentifiedImageError
+
+            try:
+                with Image.open(path) as im:
+                    # mesh uvs follow OpenGL (v = 0 at the image's bottom row), and GL's
+                    # first texel row is v = 0: upload the bottom row first
+                    im = im.convert("RGBA").transpose(Image.Transpose.FLIP_TOP_BOTTOM)
+                    tex = self.ctx.texture(im.size, 4, im.tobytes())
+            except FileNotFoundError:
+                raise RenderError(f"texture file {path} not found") from None
+            except (UnidentifiedImageError, OSError) as exc:
+                raise RenderError(f"cannot read texture {path}: {exc}") from None
+            tex.build_mipmaps()
+            tex.filter = (0x2703, 0x2601)  # LINEAR_MIPMAP_LINEAR, LINEAR
+            self._textures[key] = tex
+        return tex
+
+    def forget_mesh(self, mesh) -> None:
+        entry = self._meshes.pop(id(mesh), None)
+        if entry is not None:
+            entry[1].release()
+
+    def release(self) -> None:
+        for _, gm in self._meshes.values():
+            gm.release()
+        self._meshes.clear()
+        for tex in self._textures.values():
+            tex.release()
+        self._textures.clear()
+
+    # ------------------------------------------------------------------- drawing
+
+    def upload_bones(self, rigs: list[RigDraw]) -> list[int]:
+        """Write every rig's bone matrices into the bone texture (one write); returns
+        each rig's first row."""
+        counts = [len(r.skinning) for r in rigs]
+        total = int(sum(counts))
+        self._ensure_bone_capacity(max(total, 1))
+        bases = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int).tolist() if rigs else []
+        if total:
+            allm = np.concatenate([r.skinning for r in rigs]) if len(rigs) > 1 else rigs[0].skinning
+            rows = pack_bones(allm, out=self._bone_rows[:total])
+            self._bone_texture.write(rows.tobytes(), viewport=(0, 0, BONE_TEXELS, total))
+        return bases
+
+    def _set_frame_uniforms(self, prog, view: View) -> None:
+        lt = self.lighting
+        prog["viewProj"].write(_mat_bytes(view.view_proj))
+        prog["viewPos"].value = tuple(np.asarray(view.eye, float)[:3])
+        prog["ambientColor"].value = tuple(lt.ambient_color[:3])
+        prog["ambientStr"].value = float(lt.ambient_strength)
+        prog["lightPos"].value = tuple(lt.light_position[:3])
+        prog["lightColor"].value = tuple(lt.light_color[:3])
+        prog["lightIntensity"].value = float(lt.light_intensity)
+        prog["specularStrength"].value = float(self.settings.specular_strength)
+        mode = self.settings.shade_mode
+        if mode not in SHADE_MODES:
+            raise RenderError(f"unknown shade mode {mode!r}; use one of {SHADE_MODES}")
+        prog["shadeMode"].value = SHADE_MODES.index(mode)
+
+    def _set_material(self, prog, mat: MaterialParams, ghost) -> None:
+        color = mat.base_color
+        prog["matColor"].value = tuple(float(c) for c in color[:4])
+        prog["shininess"].value = float(max(mat.shininess, 1.0))
+        use_tex = bool(
+            self.settings.textures and mat.texture_path and self.settings.shade_mode == "material"
+        )
+        prog["useTexture"].value = use_tex
+        (self.texture(mat.texture_path) if use_tex else self._white).use(location=0)
+        if ghost is None:
+            prog["alpha"].value = 1.0
+            prog["tint"].value = (0.0, 0.0, 0.0, 0.0)
+        else:
+            prog["alpha"].value = float(ghost.alpha)
+            c = np.asarray(ghost.color, float)
+            prog["tint"].value = (float(c[0]), float(c[1]), float(c[2]), float(ghost.tint))
+
+    def _groups(self, rigs: list[RigDraw], bases: list[int]):
+        """Rigs with the same meshes, materials and style, for instanced drawing.
+
+        Yields (first bone row, bone stride, instance count, [(mesh, MaterialParams)],
+        ghost). Instances of one group must sit at a constant stride in the bone
+        texture, so a group breaks where that does not hold."""
+        groups: dict = {}
+        for rig, base in zip(rigs, bases, strict=True):
+            mats = [(mesh, MaterialParams.of(m)) for mesh, m in rig.meshes]
+            key = (
+                tuple((id(mesh), mp.key()) for mesh, mp in mats),
+                len(rig.skinning),
+                None if rig.ghost is None else id(rig.ghost),
+            )
+            g = groups.get(key)
+            if g is not None and g["next"] == base:
+                g["count"] += 1
+                g["next"] = base + len(rig.skinning)
+                continue
+            if g is not None:  # not contiguous: flush under a new key
+                key = key + (base,)
+            groups[key] = {
+                "base": base,
+                "stride": len(rig.skinning),
+                "count": 1,
+                "next": base + len(rig.skinning),
+                "mats": mats,
+                "ghost": rig.ghost,
+            }
+        for g in groups.values():
+            yield g["base"], g["stride"], g["count"], g["mats"], g["ghost"]
+
+    def draw(self, view: View, rigs: list[RigDraw], target=None) -> None:
+        """Draw one frame into target (default: this renderer's target)."""
+        ctx = self.ctx
+        fbo = target or self.target
+        fbo.use()
+        ctx.viewport = (0, 0, *fbo.size) if fbo is not ctx.screen else (0, 0, *self.size)
+        s = self.settings
+        ctx.disable(ctx.BLEND | ctx.CULL_FACE)
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "<"
+        horizon = tuple(float(c) for c in s.horizon_color[:3])
+        fbo.clear(*horizon, 1.0, depth=1.0)
+        self.draw_calls = 0
+        vp = view.view_proj
+
+        if s.sky:
+            ctx.depth_mask = False
+            sp = self.sky_program
+            sp["invViewProj"].write(_mat_bytes(np.linalg.inv(vp)))
+            sp["zenithColor"].value = tuple(s.zenith_color[:3])
+            sp["horizonColor"].value = horizon
+            sp["groundColor"].value = tuple(s.ground_color[:3])
+            self._sky_vao.render(ctx.TRIANGLES, vertices=3)
+            ctx.depth_mask = True
+            self.draw_calls += 1
+
+        bases = self.upload_bones(rigs)
+        self._bone_texture.use(location=1)
+        prog = self.programs["skinned"]
+        self._set_frame_uniforms(prog, view)
+        groups = list(self._groups(rigs, bases))
+        opaque = [g for g in groups if g[4] is None]
+        ghosts = [g for g in groups if g[4] is not None]
+
+        if s.floor:
+            self._draw_floor(vp, rigs)
+
+        ctx.wireframe = bool(s.wireframe)
+        for base, stride, count, mats, _ in opaque:
+            self._draw_group(prog, base, stride, count, mats, None)
+        if ghosts:
+            # depth first, so a translucent arm shows only its nearest surface
+            ctx.enable(ctx.BLEND)
+            ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+            for base, stride, count, mats, ghost in ghosts:
+                fbo.color_mask = (False, False, False, False)
+                self._draw_group(prog, base, stride, count, mats, ghost)
+                fbo.color_mask = (True, True, True, True)
+                ctx.depth_func = "<="
+                ctx.depth_mask = False
+                self._draw_group(prog, base, stride, count, mats, ghost)
+                ctx.depth_mask = True
+                ctx.depth_func = "<"
+            ctx.disable(ctx.BLEND)
+        ctx.wireframe = False
+
+        if s.light_marker:
+            mp = self.marker_program
+            model = np.eye(4)
+            model[:3, :3] *= s.light_marker_radius
+            model[:3, 3] = self.lighting.light_position[:3]
+            mp["viewProj"].write(_mat_bytes(vp))
+            mp["model"].write(_mat_bytes(model))
+            c = np.clip(self.lighting.light_color[:3], 0, 1)
+            mp["markerColor"].value = (float(c[0]), float(c[1]), float(c[2]), 1.0)
+            self._sphere_vao.render(ctx.TRIANGLES)
+            self.draw_calls += 1
+
+    def _draw_group(self, prog, base, stride, count, mats, ghost) -> None:
+        prog["boneBase"].value = int(base)
+        prog["bonesPerInstance"].value = int(stride)
+        for mesh, mp in mats:
+            gm = self.gpu_mesh(mesh)
+            if gm.max_joint >= stride:
+                raise RenderError(
+                    f"mesh uses joint {gm.max_joint} but its rig has only {stride} joints"
+                )
+            self._set_material(prog, mp, ghost)
+            vao = gm.vaos["skinned"]
+            if gm.index_buffer is not None:
+                vao.render(self.ctx.TRIANGLES, vertices=gm.index_count, instances=count)
+            else:
+                vao.render(self.ctx.TRIANGLES, vertices=gm.vertex_count, instances=count)
+            self.draw_calls += 1
+
+    def _draw_floor(self, vp, rigs: list[RigDraw]) -> None:
+        s = self.settings
+        fp = self.floor_program
+        if rigs:
+            roots = np.array([r.skinning[0, :3, 3] for r in rigs])
+            lo, hi = roots.min(axis=0), roots.max(axis=0)
+            center = (lo + hi) / 2
+            half = max(1.5, float(np.max(hi - lo)) / 2 + 1.0)
+        else:
+            center, half = np.zeros(3), 1.5
+        center = np.array([center[0], 0.0, center[2]])
+        lt = self.lighting
+        fp["viewProj"].write(_mat_bytes(vp))
+        fp["floorCenter"].value = tuple(center)
+        fp["floorHalfSize"].value = half
+        fp["gridSpacing"].value = float(s.grid_spacing)
+        fp["majorEvery"].value = int(s.grid_major_every)
+        fp["floorColor"].value = tuple(s.floor_color[:3])
+        fp["lineColor"].value = tuple(s.line_color[:3])
+        fp["horizonColor"].value = tuple(s.horizon_color[:3])
+        fp["ambientColor"].value = tuple(lt.ambient_color[:3])
+        fp["ambientStr"].value = float(lt.ambient_strength)
+        fp["lightPos"].value = tuple(lt.light_position[:3])
+        fp["lightColor"].value = tuple(lt.light_color[:3])
+        fp["lightIntensity"].value = float(lt.light_intensity)
+        self._floor_vao.render(self.ctx.TRIANGLE_STRIP)
+        self.draw_calls += 1
+
+    # ------------------------------------------------------------------ readback
+
+    def read(self) -> np.ndarray:
+        """The offscreen target's pixels, (H, W, 4) uint8, top row first."""
+        src = self.target
+        if self._resolve is not None and src is self._fbo:
+            self.ctx.copy_framebuffer(self._resolve, self._fbo)
+            src = self._resolve
+        w, h = src.size if src is not self.ctx.screen else self.size
+        data = src.read(viewport=(0, 0, w, h), components=4, alignment=1)
+        return np.frombuffer(data, np.uint8).reshape(h, w, 4)[::-1].copy()
+
+    def skin_readback(self, mesh, skinning: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """GPU-skinned positions and normals (N, 3) of mesh for bone matrices (J, 4, 4),
+        read back by transform feedback through the same skin() as drawing uses."""
+        gm = self.gpu_mesh(mesh)
+        self.upload_bones([RigDraw(np.asarray(skinning), [])])
+        self._bone_texture.use(location=1)
+        prog = self.programs["feedback"]
+        prog["boneBase"].value = 0
+        prog["bonesPerInstance"].value = 0
+        out = self.ctx.buffer(reserve=gm.vertex_count * 6 * 4)
+        try:
+            gm.vaos["feedback"].transform(out, mode=self.ctx.POINTS, vertices=gm.vertex_count)
+            data = np.frombuffer(out.read(), np.float32).reshape(gm.vertex_count, 6)
+        finally:
+            out.release()
+        return data[:, :3].copy(), data[:, 3:].copy()
+
+
+def lbs_reference(mesh, skinning: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Linear blend skinning in numpy (float64): positions and unnormalised normals."""
+    s = np.asarray(skinning, dtype=np.float64)
+    j = np.asarray(mesh.joints).astype(np.int64)
+    w = np.asarray(mesh.weights, dtype=np.float64)
+    p = np.asarray(mesh.positions, dtype=np.float64)
+    n = np.asarray(mesh.normals, dtype=np.float64)
+    blended = np.einsum("vk,vkij->vij", w, s[j])  # (V, 4, 4)
+    pos = np.einsum("vij,vj->vi", blended[:, :3, :3], p) + blended[:, :3, 3]
+    normal_mats = np.swapaxes(np.linalg.inv(s[:, :3, :3]), 1, 2)
+    nb = np.einsum("vk,vkij->vij", w, normal_mats[j])
+    nrm = np.einsum("vij,vj->vi", nb, n)
+    return pos, nrm
+
+
+__all__ = [
+    "GpuMesh",
+    "Lighting",
+    "MaterialParams",
+    "Renderer",
+    "RigDraw",
+    "View",
+    "lbs_reference",
+    "pack_bones",
+    "weight_palette",
+]

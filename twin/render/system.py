@@ -1,0 +1,28 @@
+"""RenderSystem: draws the World each update (order 200, after transforms and cameras)."""
+
+from __future__ import annotations
+
+import time
+
+from twin.ecs import World
+from twin.render.renderer import Renderer
+from twin.render.scene import SceneIndex, lighting_from_world, view_from_world
+
+
+class RenderSystem:
+    order = 200
+
+    def __init__(self, renderer: Renderer, target=None):
+        self.renderer = renderer
+        self.target = target
+        self.index = SceneIndex()
+        self.cpu_ms = 0.0  # CPU time of the last update (gather + upload + submit)
+
+    def update(self, world: World, dt: float) -> None:
+        t0 = time.perf_counter()
+        r = self.renderer
+        w, h = r.size
+        view = view_from_world(world, w / max(h, 1))
+        lighting_from_world(world, r.lighting)
+        r.draw(view, self.index.rig_draws(world), target=self.target)
+        self.cpu_ms = (time.perf_counter() - t0) * 1e3

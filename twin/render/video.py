@@ -1,0 +1,165 @@
+"""Writing frames: PNG (one frame), GIF (Pillow), MP4 (ffmpeg on PATH), with a progress
+bar on stderr."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import RenderError
+
+STILL_FORMATS = (".png",)
+ANIMATION_FORMATS = (".gif", ".mp4")
+
+
+class Progress:
+    """A one-line progress bar: ``render [#####.....] 12/40 frames 3.1 fps``."""
+
+    def __init__(self, total: int, label: str = "render", stream=None, width: int = 30):
+        self.total = max(int(total), 1)
+        self.label = label
+        self.stream = stream if stream is not None else sys.stderr
+        self.width = width
+        self.start = time.perf_counter()
+        self.done = 0
+
+    def update(self, done: int) -> None:
+        self.done = done
+        frac = done / self.total
+        fill = int(round(frac * self.width))
+        elapsed = time.perf_counter() - self.start
+        rate = done / elapsed if elapsed > 0 else 0.0
+        bar = "#" * fill + "." * (self.width - fill)
+        self.stream.write(f"\r{self.label} [{bar}] {done}/{self.total} frames {rate:.1f} fps")
+        self.stream.flush()
+
+    def finish(self) -> None:
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def check_output(path: Path, animated: bool) -> None:
+    suffix = path.suffix.lower()
+    allowed = ANIMATION_FORMATS if animated else STILL_FORMATS + ANIMATION_FORMATS
+    if suffix not in allowed:
+        kind = "a time range" if animated else "one frame"
+        raise RenderError(
+            f"{path}: cannot write {kind} as {suffix or 'a file without extension'}; "
+            f"use {' or '.join(allowed)}"
+        )
+    if suffix == ".mp4" and ffmpeg_path() is None:
+        raise RenderError(
+            f"{path}: writing MP4 needs ffmpeg on PATH (e.g. `apt-get install ffmpeg`), "
+            "which is not installed; write a .gif instead"
+        )
+    parent = path.parent
+    if not parent.exists():
+        raise RenderError(f"{path}: folder {parent} does not exist")
+
+
+def ffmpeg_path() -> str | None:
+    return shutil.which("ffmpeg")
+
+
+def save_png(path: Path, rgba: np.ndarray) -> None:
+    from PIL import Image
+
+    Image.fromarray(np.asarray(rgba, np.uint8)).save(path)
+
+
+def write_frames(
+    path: Path,
+    frames: Iterable[np.ndarray],
+    count: int,
+    fps: float,
+    progress: Progress | None = None,
+) -> int:
+    """Write frames (H, W, 4) uint8 to a GIF or MP4; returns the number written."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        return _write_gif(path, frames, fps, progress)
+    if suffix == ".mp4":
+        return _write_mp4(path, frames, fps, progress)
+    raise RenderError(f"{path}: unknown animation format {suffix}; use .gif or .mp4")
+
+
+def _write_gif(path, frames, fps, progress) -> int:
+    from PIL import Image
+
+    images = []
+    for i, frame in enumerate(frames, start=1):
+        im = Image.fromarray(np.asarray(frame[..., :3], np.uint8))
+        images.append(im.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=0))
+        if progress:
+            progress.update(i)
+    if not images:
+        raise RenderError(f"{path}: no frames to write")
+    duration = max(int(round(1000.0 / fps)), 20)
+    tmp = path.with_name(path.name + ".tmp.gif")
+    images[0].save(
+        tmp,
+        save_all=True,
+        append_images=images[1:],
+        duration=duration,
+        loop=0,
+        optimize=False,
+        disposal=1,
+    )
+    tmp.replace(path)
+    return len(images)
+
+
+def _write_mp4(path, frames, fps, progress) -> int:
+    exe = ffmpeg_path()
+    if exe is None:
+        raise RenderError(f"{path}: writing MP4 needs ffmpeg on PATH; write a .gif instead")
+    proc = None
+    n = 0
+    try:
+        for frame in frames:
+            frame = np.ascontiguousarray(frame[..., :3], np.uint8)
+            h, w = frame.shape[:2]
+            if proc is None:
+                cmd = [
+                    exe,
+                    "-y",
+                    "-loglevel",
+                    "error",
+                    "-f",
+                    "rawvideo",
+                    "-pix_fmt",
+                    "rgb24",
+                    "-s",
+                    f"{w}x{h}",
+                    "-r",
+                    f"{fps:g}",
+                    "-i",
+                    "-",
+                    "-an",
+                    "-c:v",
+                    "libx264",
+                    "-pix_fmt",
+                    "yuv420p",
+                    "-vf",
+                    "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+                    str(path),
+                ]
+                proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+            proc.stdin.write(frame.tobytes())
+            n += 1
+            if progress:
+                progress.update(n)
+    finally:
+        if proc is not None:
+            proc.stdin.close()
+            err = proc.stderr.read().decode(errors="replace")
+            if proc.wait() != 0:
+                raise RenderError(f"{path}: ffmpeg failed: {err.strip()}")
+    return n

@@ -1,0 +1,256 @@
+"""`twin view`'s window: pyglet + moderngl + Dear ImGui, driven by the World's systems.
+
+The loop is explicit (``step`` draws one frame), so a test can run frames, press GUI
+actions and take screenshots; ``run`` loops until the window closes (closing it
+mid-animation just ends the loop, and the window's GL resources go with it).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from twin.animation import AnimationSystem
+from twin.ecs import CameraSystem, TransformSystem, World
+from twin.errors import RenderError
+from twin.render.context import INSTALL_HINT, create_window_context
+from twin.render.gui import ViewerController, draw_gui
+from twin.render.renderer import Renderer
+from twin.render.system import RenderSystem
+
+
+def _ensure_systems(world: World) -> None:
+    for kind in (AnimationSystem, TransformSystem, CameraSystem):
+        if world.get_system(kind) is None:
+            world.add_system(kind())
+
+
+class Viewer:
+    def __init__(
+        self,
+        world: World,
+        rig: int,
+        size=(1280, 720),
+        title: str = "twin",
+        visible: bool = True,
+        vsync: bool = True,
+        gui: bool = True,
+        clip_path=None,
+        materials=None,
+        settings=None,
+        framing=None,
+    ):
+        try:
+            import pyglet
+        except ImportError as exc:  # pragma: no cover - a dependency
+            raise RenderError(f"pyglet is not installed ({exc}); `pip install pyglet`") from None
+        pyglet.options["shadow_window"] = False
+        self._pyglet = pyglet
+        config = pyglet.gl.Config(
+            major_version=3,
+            minor_version=3,
+            forward_compatible=True,
+            double_buffer=True,
+            depth_size=24,
+        )
+        try:
+            self.window = pyglet.window.Window(
+                width=int(size[0]),
+                height=int(size[1]),
+                caption=title,
+                resizable=True,
+                config=config,
+                vsync=vsync,
+                visible=visible,
+            )
+        except pyglet.window.NoSuchConfigException:
+            raise RenderError(f"no OpenGL 3.3 core window available; {INSTALL_HINT}") from None
+        except Exception as exc:
+            raise RenderError(
+                f"cannot open a window ({type(exc).__name__}: {exc}); is there a display "
+                "($DISPLAY)? Without one use `twin render`, which needs no display"
+            ) from None
+        self.window.switch_to()
+        self.ctx = create_window_context()
+        self.world = world
+        _ensure_systems(world)
+        fb = self.window.get_framebuffer_size()
+        self.renderer = Renderer(self.ctx, size=fb, target=self.ctx.screen, settings=settings)
+        self.render_system = world.add_system(RenderSystem(self.renderer))
+        self.controller = ViewerController(
+            world, rig, self.renderer.settings, clip_path=clip_path, materials=materials
+        )
+        self.controller.framing = framing
+        if framing is not None:
+            self.controller.frame_arm()
+        self.gui_enabled = gui
+        self.imgui = None
+        self.imgui_input = None
+        if gui:
+            from imgui_bundle import imgui
+
+            from twin.render.imgui_backend import ModernglImGuiRenderer, PygletImGuiInput
+
+            self._imgui_ctx = imgui.create_context()
+            imgui.get_io().set_ini_filename("")  # no imgui.ini next to the user's files
+            self.imgui = ModernglImGuiRenderer(self.ctx)
+            self.imgui_input = PygletImGuiInput(self.window)
+            self.window.push_handlers(self.imgui_input)
+        self.window.push_handlers(self)
+        self.closed = False
+        self._last = time.perf_counter()
+
+    # ------------------------------------------------------------ pyglet events
+
+    def on_close(self):
+        self.closed = True
+        return True  # we close the window ourselves, after the loop
+
+    def on_resize(self, width, height):
+        fb = self.window.get_framebuffer_size()
+        self.renderer.resize(fb)
+        if self.imgui_input is not None:
+            self.imgui_input.update_display()
+        return True  # skip pyglet's default (fixed-function) projection
+
+    def _gui_wants_mouse(self) -> bool:
+        if self.imgui is None:
+            return False
+        return bool(self.imgui.io.want_capture_mouse)
+
+    def on_mouse_drag(self, x, y, dx, dy, buttons, modifiers):
+        if self._gui_wants_mouse():
+            return
+        mouse, key = self._pyglet.window.mouse, self._pyglet.window.key
+        c = self.controller
+        pan = buttons & (mouse.RIGHT | mouse.MIDDLE) or (
+            buttons & mouse.LEFT and modifiers & key.MOD_SHIFT
+        )
+        if pan:
+            c.orbit.pan(dx, dy, c.camera.fovy, self.window.height)
+        elif buttons & mouse.LEFT:
+            c.orbit.orbit(-dx * 0.01, -dy * 0.01)
+        c.sync_camera()
+
+    def on_mouse_scroll(self, x, y, scroll_x, scroll_y):
+        if self._gui_wants_mouse():
+            return
+        self.controller.orbit.zoom(scroll_y)
+        self.controller.sync_camera()
+
+    def on_key_press(self, symbol, modifiers):
+        key = self._pyglet.window.key
+        if self.imgui is not None and self.imgui.io.want_text_input:
+            return
+        c = self.controller
+        actions = {
+            key.SPACE: c.toggle_play,
+            key.LEFT: lambda: c.step(-1),
+            key.RIGHT: lambda: c.step(1),
+            key.HOME: lambda: c.seek(0.0),
+            key.END: lambda: c.seek(c.duration),
+            key.BRACKETLEFT: lambda: c.select_adjacent(-1),
+            key.BRACKETRIGHT: lambda: c.select_adjacent(1),
+            key.K: c.add_keyframe,
+            key.DELETE: c.delete_keyframe,
+            key.PLUS: lambda: c.scale_speed(1.25),
+            key.EQUAL: lambda: c.scale_speed(1.25),
+            key.NUM_ADD: lambda: c.scale_speed(1.25),
+            key.MINUS: lambda: c.scale_speed(0.8),
+            key.NUM_SUBTRACT: lambda: c.scale_speed(0.8),
+            key.L: c.cycle_loop,
+            key.I: c.toggle_interpolation,
+            key.W: c.toggle_wireframe,
+            key.T: c.toggle_texture,
+            key.B: c.toggle_weights,
+            key.G: c.toggle_ghosts,
+            key.F: c.frame_arm,
+            key.F1: c.toggle_help,
+            key.H: c.toggle_help,
+            key.TAB: lambda: setattr(c, "show_gui", not c.show_gui),
+            key.ESCAPE: self.request_close,
+            key.Q: self.request_close,
+        }
+        if symbol == key.S and modifiers & key.MOD_CTRL:
+            action = c.save_clip
+        else:
+            action = actions.get(symbol)
+        if action is None:
+            return
+        try:
+            action()
+        except Exception as exc:  # a GUI action never ends the viewer
+            c.message = str(exc)
+        return True  # handled: pyglet's default (Esc closes) must not run
+
+    def request_close(self) -> None:
+        self.closed = True
+
+    # --------------------------------------------------------------------- loop
+
+    def step(self, dt: float | None = None) -> bool:
+        """Process events, advance the World by dt (default: wall time since the last
+        step), draw the scene and the GUI, and show it. False once closed."""
+        if self.closed:
+            return False
+        self.window.switch_to()
+        self.window.dispatch_events()
+        if self.closed:
+            return False
+        now = time.perf_counter()
+        wall = now - self._last
+        self._last = now
+        dt = min(wall, 0.1) if dt is None else float(dt)
+        t0 = time.perf_counter()
+        self.draw(dt)
+        cpu = time.perf_counter() - t0
+        self.window.flip()
+        self.controller.stats.add(max(wall, 1e-6), cpu)
+        return True
+
+    def draw(self, dt: float) -> None:
+        """Advance the World and draw the frame into the back buffer (no flip)."""
+        self.controller.sync_camera()
+        self.ctx.screen.use()
+        self.world.update(dt)  # animation, transforms, cameras, then the RenderSystem
+        if self.imgui is not None:
+            from imgui_bundle import imgui
+
+            imgui.get_io().delta_time = max(dt, 1e-4)
+            imgui.new_frame()
+            draw_gui(self.controller)
+            imgui.render()
+            self.imgui.render(imgui.get_draw_data(), self.window.get_framebuffer_size())
+
+    def screenshot(self) -> np.ndarray:
+        """The window's current back buffer as (H, W, 4) uint8, top row first."""
+        w, h = self.window.get_framebuffer_size()
+        data = self.ctx.screen.read(viewport=(0, 0, w, h), components=4, alignment=1)
+        return np.frombuffer(data, np.uint8).reshape(h, w, 4)[::-1].copy()
+
+    def run(self, max_fps: float = 120.0) -> int:
+        period = 1.0 / max_fps if max_fps > 0 else 0.0
+        try:
+            while self.step():
+                spare = period - (time.perf_counter() - self._last)
+                if spare > 0:
+                    time.sleep(spare)
+        finally:
+            self.close()
+        return 0
+
+    def close(self) -> None:
+        if self.imgui is not None:
+            from imgui_bundle import imgui
+
+            self.imgui.shutdown()
+            imgui.destroy_context(self._imgui_ctx)
+            self.imgui = None
+        if self.window is not None:
+            if self.render_system in self.world.systems:
+                self.world.remove_system(self.render_system)
+            self.renderer.release()
+            self.window.close()
+            self.window = None
+        self.closed = True
