@@ -1,0 +1,250 @@
+"""Simulated servo: control-table rules and motion numbers, on a hand-stepped clock."""
+
+import math
+
+import pytest
+
+from twin.hardware.sim import SimServo, model_spec
+from twin.hardware.sim import control_table as ct
+from twin.hardware.sim import protocol as p
+
+V_UNIT = 0.229 * 4096 / 60  # ticks/s per Profile Velocity unit
+A_UNIT = 214.577 * 4096 / 3600  # ticks/s² per Profile Acceleration unit
+
+
+class Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+@pytest.fixture
+def sim_clock():
+    return Clock()
+
+
+def u32(v, signed=False):
+    return int(v).to_bytes(4, "little", signed=signed)
+
+
+def servo_on(clock, **kw):
+    s = SimServo(11, clock=clock, **kw)
+    assert s.write(64, b"\x01", clock.t) == 0
+    return s
+
+
+def test_defaults_match_the_emanual():
+    s = SimServo(11)
+    assert s.get("Model Number") == 1020
+    assert s.get("ID") == 11
+    assert s.get("Baud Rate") == 3  # created for a 1 Mbps bus
+    assert s.get("Return Delay Time") == 250
+    assert s.get("Operating Mode") == 3
+    assert s.get("Max Position Limit") == 4095 and s.get("Min Position Limit") == 0
+    assert s.get("Status Return Level") == 2
+    assert s.get("Present Position") == 2048
+    assert s.get("Present Input Voltage") == 120
+    assert model_spec("xl430-w250").model_number == 1060
+    assert model_spec(1200).name == "XL330-M288"
+    with pytest.raises(ct.ControlTableError, match="unknown servo model"):
+        model_spec("AX-12A")
+
+
+def test_eeprom_locked_while_torque_on(sim_clock):
+    s = SimServo(11, clock=sim_clock)
+    assert s.write(11, b"\x04", sim_clock.t) == 0  # extended position, torque off: fine
+    s.write(64, b"\x01", sim_clock.t)
+    assert s.write(11, b"\x03", sim_clock.t) == p.ERR_ACCESS
+    assert s.write(48, u32(3000), sim_clock.t) == p.ERR_ACCESS
+    assert s.get("Operating Mode") == 4  # unchanged
+    assert s.write(65, b"\x01", sim_clock.t) == 0  # RAM is writable
+
+
+def test_write_errors(sim_clock):
+    s = SimServo(11, clock=sim_clock)
+    assert s.write(132, u32(5), sim_clock.t) == p.ERR_ACCESS  # read-only
+    assert s.write(116, b"\x00\x08", sim_clock.t) == p.ERR_DATA_LENGTH  # half of a 4-byte item
+    assert s.write(118, b"\x00\x00", sim_clock.t) == p.ERR_DATA_LENGTH  # starts inside one
+    assert s.write(64, b"\x02", sim_clock.t) == p.ERR_DATA_RANGE
+    assert s.write(11, b"\x02", sim_clock.t) == p.ERR_DATA_RANGE  # no mode 2
+    assert s.write(14, b"\x00", sim_clock.t) == p.ERR_ACCESS  # reserved address
+    s.write(48, u32(3000), sim_clock.t)
+    assert s.write(116, u32(3001), sim_clock.t) == p.ERR_DATA_LIMIT
+    assert s.write(116, u32(3000), sim_clock.t) == 0
+    assert s.write(104, u32(201, True), sim_clock.t) == p.ERR_DATA_LIMIT  # > Velocity Limit
+    # several items in one write: Profile Acceleration, Profile Velocity, Goal Position
+    assert s.write(108, u32(10) + u32(100) + u32(2500), sim_clock.t) == 0
+    assert (s.get("Profile Acceleration"), s.get("Profile Velocity")) == (10, 100)
+    assert s.get("Goal Position") == 2500
+    err, data = s.read(600, 100, sim_clock.t)
+    assert err == p.ERR_ACCESS and data == b""
+
+
+def test_trapezoidal_profile_numbers(sim_clock):
+    s = servo_on(sim_clock)
+    s.write(108, u32(10), sim_clock.t)
+    s.write(112, u32(100), sim_clock.t)
+    s.write(116, u32(2048 + 2000), sim_clock.t)
+    v, a = 100 * V_UNIT, 10 * A_UNIT  # 1563.3 ticks/s, 2441.4 ticks/s²
+    t_acc = v / a
+    d_acc = v * v / (2 * a)
+    t_total = 2 * t_acc + (2000 - 2 * d_acc) / v
+    t0 = sim_clock.t
+    sim_clock.t = t0 + 0.3
+    assert s.position == pytest.approx(2048 + 0.5 * a * 0.3**2)
+    assert s.get("Moving") == 1
+    sim_clock.t = t0 + 1.0
+    assert s.position == pytest.approx(2048 + d_acc + v * (1.0 - t_acc))
+    assert s.get("Present Velocity") == 100
+    assert s.get("Moving Status") & 0x32 == 0x32  # profile in progress, trapezoidal
+    sim_clock.t = t0 + t_total - 0.1
+    assert s.position == pytest.approx(2048 + 2000 - 0.5 * a * 0.1**2)
+    sim_clock.t = t0 + t_total + 1e-6
+    assert s.get("Present Position") == 4048
+    assert s.get("Moving") == 0 and s.get("Present Velocity") == 0
+    assert s.get("Moving Status") & 0x01  # in position
+    assert t_total == pytest.approx(1.9197, abs=1e-3)
+
+
+def test_triangular_profile_and_unlimited_acceleration(sim_clock):
+    s = servo_on(sim_clock)
+    s.write(108, u32(10) + u32(100) + u32(2448), sim_clock.t)  # 400 ticks: no cruise
+    a = 10 * A_UNIT
+    t_half = math.sqrt(400 / a)
+    t0 = sim_clock.t
+    sim_clock.t = t0 + t_half
+    assert s.position == pytest.approx(2248)
+    assert s.velocity == pytest.approx(math.sqrt(a * 400))
+    sim_clock.t = t0 + 2 * t_half
+    assert s.position == pytest.approx(2448)
+    # acceleration 0 = unlimited: constant speed at once
+    s.write(108, u32(0), sim_clock.t)
+    s.write(116, u32(2048), sim_clock.t)
+    sim_clock.t += 0.1
+    assert s.position == pytest.approx(2448 - 0.1 * 100 * V_UNIT)
+
+
+def test_velocity_zero_means_top_speed_and_velocity_limit_caps(sim_clock):
+    s = servo_on(sim_clock)
+    s.write(116, u32(4000), sim_clock.t)
+    sim_clock.t += 0.1
+    top = 200 * V_UNIT  # Velocity Limit 200 (46 rpm no-load at 12 V)
+    assert s.position == pytest.approx(2048 + 0.1 * top)
+
+
+def test_time_based_profile(sim_clock):
+    s = SimServo(11, clock=sim_clock)
+    s.write(10, b"\x04", sim_clock.t)  # Drive Mode bit 2: time-based profile
+    s.write(64, b"\x01", sim_clock.t)
+    s.write(108, u32(250) + u32(1000) + u32(3048), sim_clock.t)  # 250 ms accel, 1 s total
+    t0 = sim_clock.t
+    sim_clock.t = t0 + 0.5
+    assert s.position == pytest.approx(2048 + 500)
+    sim_clock.t = t0 + 1.0
+    assert s.position == pytest.approx(3048)
+
+
+def test_new_goal_while_moving_reverses_smoothly(sim_clock):
+    s = servo_on(sim_clock)
+    s.write(108, u32(10) + u32(100) + u32(4000), sim_clock.t)
+    sim_clock.t += 1.0
+    x1, v1 = s.position, s.velocity
+    s.write(116, u32(2048), sim_clock.t)  # behind us: brake, then come back
+    sim_clock.t += 0.1
+    assert s.velocity == pytest.approx(v1 - 10 * A_UNIT * 0.1)
+    assert s.position > x1
+    sim_clock.t += 10
+    assert s.position == pytest.approx(2048)
+
+
+def test_torque_off_holds_still_and_moves_by_hand(sim_clock):
+    s = SimServo(11, clock=sim_clock)
+    s.write(116, u32(3000), sim_clock.t)
+    sim_clock.t += 1
+    assert s.get("Present Position") == 2048  # no torque, no motion
+    s.move_by_hand(-300)
+    assert s.get("Present Position") == 1748
+    s.write(64, b"\x01", sim_clock.t)
+    assert s.get("Goal Position") == 1748  # torque on holds where it is
+    s.move_by_hand(100)  # pushed with torque on: it returns
+    sim_clock.t += 1
+    assert s.get("Present Position") == 1748
+
+
+def test_homing_offset_and_reverse_mode_shift_present_position(sim_clock):
+    s = SimServo(11, clock=sim_clock)
+    s.write(20, u32(100, True), sim_clock.t)
+    assert s.get("Present Position") == 2148
+    s.write(10, b"\x01", sim_clock.t)  # reverse
+    assert s.get("Present Position") == 2 * 100 - 2148
+
+
+def test_hardware_error_shuts_torque_off_until_reboot(sim_clock):
+    s = servo_on(sim_clock)
+    assert s.status_error() == 0
+    s.set_hardware_error(ct.HW_OVERLOAD)
+    assert s.get("Torque Enable") == 0
+    assert s.status_error() == p.ERR_ALERT
+    assert s.write(64, b"\x01", sim_clock.t) == p.ERR_ALERT
+    assert s.get("Torque Enable") == 0
+    s.reboot(sim_clock.t)
+    assert s.busy(sim_clock.t) and not s.busy(sim_clock.t + 1)
+    assert s.get("Hardware Error Status") == 0
+    assert s.write(64, b"\x01", sim_clock.t) == 0
+    # input voltage is not a shutdown error by default: alert only
+    s.set_input_voltage(8.0)
+    assert s.get("Hardware Error Status") == ct.HW_INPUT_VOLTAGE
+    assert s.get("Torque Enable") == 1 and s.get("Present Input Voltage") == 80
+
+
+def test_temperature_rises_with_current_and_trips_overheating(sim_clock):
+    s = servo_on(sim_clock)
+    t_start = s.temperature
+    s.external_current_ma = 2000  # a stalled joint
+    sim_clock.t += 60
+    warm = s.temperature
+    assert warm > t_start + 20
+    sim_clock.t += 600
+    assert s.get("Hardware Error Status") & ct.HW_OVERHEATING
+    assert s.get("Torque Enable") == 0
+    assert s.get("Present Current") == 0
+
+
+def test_present_current_follows_motion(sim_clock):
+    s = servo_on(sim_clock)
+    idle = s.get("Present Current")
+    s.write(108, u32(50) + u32(200) + u32(4000), sim_clock.t)
+    sim_clock.t += 0.05
+    accelerating = s.get("Present Current")
+    assert accelerating > idle > 0
+
+
+def test_reboot_and_factory_reset(sim_clock):
+    s = SimServo(11, clock=sim_clock)
+    s.write(9, b"\x00", sim_clock.t)
+    s.write(65, b"\x01", sim_clock.t)
+    s.move_by_hand(5000)
+    s.reboot(sim_clock.t)
+    assert s.get("LED") == 0 and s.get("Return Delay Time") == 0  # RAM reset, EEPROM kept
+    assert s.get("Present Position") == (2048 + 5000) % 4096
+    assert s.factory_reset(0x02, sim_clock.t) == 0
+    s.apply_factory_reset(0x02, sim_clock.t)
+    assert s.get("Return Delay Time") == 250 and s.get("ID") == 11 and s.get("Baud Rate") == 3
+    s.apply_factory_reset(0xFF, sim_clock.t)
+    assert s.get("ID") == 1 and s.get("Baud Rate") == 1  # 57600: lost to a 1 Mbps bus
+    s.write(64, b"\x01", sim_clock.t)
+    assert s.factory_reset(0xFF, sim_clock.t) == p.ERR_ACCESS
+
+
+def test_other_models_differ_where_the_emanual_says():
+    xl430 = SimServo(1, "XL430-W250")
+    assert xl430.get("Velocity Limit") == 265
+    assert xl430.write(102, b"\x00\x00", xl430.clock()) == p.ERR_ACCESS  # no Goal Current
+    assert xl430.write(11, b"\x00", xl430.clock()) == p.ERR_DATA_RANGE  # no current mode
+    xl330 = SimServo(2, "XL330-M288")
+    assert xl330.get("Present Input Voltage") == 50
+    assert xl330.get("Current Limit") == 1750
+    with pytest.raises(ct.ControlTableError, match="does not support"):
+        SimServo(3, "XL330-M288", baudrate=4_500_000)
