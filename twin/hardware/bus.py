@@ -1,0 +1,661 @@
+"""The servo bus: DYNAMIXEL Protocol 2.0 over dynamixel-sdk.
+
+One DynamixelBus owns one serial port and the servos of one arm (a list of ids,
+in joint order). Per control cycle it sends the goals of every servo in one
+GroupSyncWrite and reads every present position with one GroupSyncRead; it never
+sends one packet per servo in the cycle. Every communication result and every
+status error byte is checked: failures raise BusError (naming the servo and the
+reason) or come back per servo in a ReadResult, and a servo's alert bit is
+turned into its Hardware Error Status in words.
+
+All public methods take the bus lock, so a control thread and an emergency stop
+from another thread never interleave packets."""
+
+from __future__ import annotations
+
+import errno
+import threading
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import serial
+from dynamixel_sdk import (
+    BROADCAST_ID,
+    COMM_RX_CORRUPT,
+    COMM_RX_TIMEOUT,
+    COMM_SUCCESS,
+    GroupSyncRead,
+    GroupSyncWrite,
+    PacketHandler,
+    PortHandler,
+)
+
+from twin.errors import HardwareError
+from twin.hardware.config import BAUD_RATES, MODEL_NAMES
+
+# Control table of X-series servos (Protocol 2.0): address, size in bytes.
+ADDR_MODEL_NUMBER = (0, 2)
+ADDR_FIRMWARE = (6, 1)
+ADDR_RETURN_DELAY = (9, 1)  # EEPROM: writable only with torque off
+ADDR_DRIVE_MODE = (10, 1)  # EEPROM
+ADDR_OPERATING_MODE = (11, 1)  # EEPROM
+ADDR_TORQUE_ENABLE = (64, 1)
+ADDR_HARDWARE_ERROR = (70, 1)
+ADDR_PROFILE_ACCELERATION = (108, 4)
+ADDR_PROFILE_VELOCITY = (112, 4)
+ADDR_GOAL_POSITION = (116, 4)
+ADDR_MOVING = (122, 1)
+ADDR_PRESENT_POSITION = (132, 4)
+
+OPERATING_MODES = {"current": 0, "velocity": 1, "position": 3, "extended_position": 4, "pwm": 16}
+POSITION_MODE = OPERATING_MODES["position"]
+
+# Profile units (velocity-based profile, Drive Mode bit 2 clear).
+PROFILE_VELOCITY_UNIT = 0.229 * 2 * np.pi / 60.0  # rad/s per unit (0.229 rpm)
+PROFILE_ACCELERATION_UNIT = 214.577 * 2 * np.pi / 3600.0  # rad/s² per unit (214.577 rev/min²)
+
+HARDWARE_ERROR_BITS = {
+    0: "input voltage out of range",
+    2: "overheating",
+    3: "motor encoder failure",
+    4: "electrical shock (short circuit or insufficient power)",
+    5: "overload (the load exceeds the servo's torque)",
+}
+STATUS_ERRORS = {
+    1: "result fail (the servo could not process the instruction)",
+    2: "instruction error (undefined instruction, or action without reg write)",
+    3: "CRC error (the servo received a corrupted packet)",
+    4: "data range error (value outside the allowed range)",
+    5: "data length error (too short for the address)",
+    6: "data limit error (value beyond a limit)",
+    7: "access error (read-only address, or EEPROM write with torque on)",
+}
+ALERT_BIT = 0x80
+
+COMM_REASONS = {
+    COMM_RX_TIMEOUT: "no reply (timeout)",
+    COMM_RX_CORRUPT: "corrupt reply (bad CRC or truncated packet)",
+    -1000: "port busy",
+    -1001: "could not transmit the packet",
+    -1002: "no status packet received",
+    -2000: "incorrect instruction packet",
+    -3000: "still receiving",
+    -9000: "not available in this protocol",
+}
+
+# Bytes on the wire per cycle for n servos with 4-byte data (8N1: 10 bits a byte).
+SYNC_WRITE_BYTES = (14, 5)  # 14 + 5n
+SYNC_READ_REQUEST_BYTES = (14, 1)  # 14 + n
+STATUS_REPLY_BYTES = 15  # per servo
+
+
+def cycle_bytes(n: int) -> int:
+    """Wire bytes of one sync write + one sync read of n servos (4-byte data)."""
+    return (14 + 5 * n) + (14 + n) + STATUS_REPLY_BYTES * n
+
+
+def bus_limit_hz(n: int, baudrate: int) -> float:
+    """Cycles per second the wire allows: no cycle is shorter than its bytes."""
+    return baudrate / (10.0 * cycle_bytes(n))
+
+
+def hardware_error_words(bits: int) -> str:
+    words = [text for bit, text in HARDWARE_ERROR_BITS.items() if bits & (1 << bit)]
+    unknown = bits & ~sum(1 << b for b in HARDWARE_ERROR_BITS)
+    if unknown:
+        words.append(f"unknown error bits 0x{unknown:02x}")
+    return ", ".join(words) if words else "no error bits set"
+
+
+def status_error_words(error: int) -> str:
+    code = error & ~ALERT_BIT
+    parts = []
+    if code:
+        parts.append(STATUS_ERRORS.get(code, f"unknown status error {code}"))
+    if error & ALERT_BIT:
+        parts.append("hardware alert")
+    return ", ".join(parts)
+
+
+def comm_reason(result: int) -> str:
+    return COMM_REASONS.get(result, f"communication error {result}")
+
+
+class BusError(HardwareError):
+    """A transaction failed. servo_id is None when the whole bus failed."""
+
+    def __init__(self, message: str, servo_id: int | None = None, reason: str = ""):
+        super().__init__(message)
+        self.servo_id = servo_id
+        self.reason = reason or message
+
+
+class ServoHardwareError(BusError):
+    """A servo reports a hardware error (its alert bit; Hardware Error Status in words)."""
+
+    def __init__(self, message: str, servo_id: int, bits: int):
+        super().__init__(message, servo_id, hardware_error_words(bits))
+        self.bits = bits
+
+
+@dataclass
+class ServoInfo:
+    servo_id: int
+    model_number: int
+    firmware: int
+
+    @property
+    def model_name(self) -> str:
+        return MODEL_NAMES.get(self.model_number, "unknown model")
+
+
+@dataclass
+class ReadResult:
+    """Present positions of one sync read, in the bus's id order."""
+
+    ticks: np.ndarray  # (J,) int64; the previous value where a servo did not answer
+    ok: np.ndarray  # (J,) bool: a valid reply came from this servo
+    reasons: dict[int, str] = field(default_factory=dict)  # servo id -> why it failed
+    alerts: list[int] = field(default_factory=list)  # ids whose reply had the alert bit
+    errors: dict[int, str] = field(default_factory=dict)  # ids with a status error
+
+    @property
+    def all_ok(self) -> bool:
+        return bool(self.ok.all()) and not self.alerts and not self.errors
+
+
+class _Port(PortHandler):
+    """PortHandler with the adapter's latency timer as a setting (the SDK fixes 16 ms)
+    and a monotonic clock for reply timeouts."""
+
+    def __init__(self, port_name: str, latency_ms: float):
+        super().__init__(port_name)
+        self.latency_ms = float(latency_ms)
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 (SDK's name)
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+
+    def getCurrentTime(self):  # noqa: N802
+        return time.perf_counter() * 1000.0
+
+
+class DynamixelBus:
+    """One serial port, the servos of one arm (ids in joint order)."""
+
+    def __init__(
+        self,
+        port: str,
+        baudrate: int,
+        ids: Sequence[int],
+        names: Sequence[str] | None = None,
+        latency_ms: float = 16.0,
+        protocol: float = 2.0,
+    ):
+        if protocol != 2.0:
+            raise HardwareError(f"only DYNAMIXEL Protocol 2.0 is supported, not {protocol}")
+        if baudrate not in BAUD_RATES:
+            raise HardwareError(
+                f"{baudrate} is not a DYNAMIXEL baud rate; use one of "
+                + ", ".join(str(b) for b in BAUD_RATES)
+            )
+        self.port_name = str(port)
+        self.baudrate = int(baudrate)
+        self.ids = [int(i) for i in ids]
+        self.names = list(names) if names is not None else [f"id {i}" for i in self.ids]
+        self.latency_ms = latency_ms
+        self.lock = threading.RLock()
+        self._port: _Port | None = None
+        self._ph = PacketHandler(2.0)
+        self._gsw: GroupSyncWrite | None = None
+        self._gsr: GroupSyncRead | None = None
+        self._last_ticks = np.zeros(len(self.ids), dtype=np.int64)
+        self._slot = {sid: k for k, sid in enumerate(self.ids)}
+
+    # naming
+
+    def servo(self, servo_id: int | None) -> str:
+        if servo_id is None:
+            return f"bus {self.port_name}"
+        k = self._slot.get(servo_id)
+        return f"servo {servo_id}" + (f" ({self.names[k]})" if k is not None else "")
+
+    def where(self) -> str:
+        return f"port {self.port_name} at {self.baudrate} baud"
+
+    # port
+
+    @property
+    def is_open(self) -> bool:
+        return self._port is not None and self._port.is_open
+
+    def open(self) -> DynamixelBus:
+        with self.lock:
+            if self.is_open:
+                return self
+            port = _Port(self.port_name, self.latency_ms)
+            port.baudrate = self.baudrate
+            try:
+                ok = port.setBaudRate(self.baudrate)
+            except serial.SerialException as exc:
+                raise self._open_error(exc) from None
+            except OSError as exc:
+                raise self._open_error(exc) from None
+            if not ok:
+                raise HardwareError(f"{self.where()}: the SDK cannot set this baud rate")
+            self._port = port
+            self._gsw = GroupSyncWrite(port, self._ph, *ADDR_GOAL_POSITION)
+            self._gsr = GroupSyncRead(port, self._ph, *ADDR_PRESENT_POSITION)
+            for sid in self.ids:
+                self._gsw.addParam(sid, [0, 0, 0, 0])
+                self._gsr.addParam(sid)
+            return self
+
+    def _open_error(self, exc: Exception) -> HardwareError:
+        code = getattr(exc, "errno", None)
+        if code is None and exc.args and isinstance(exc.args[0], int):
+            code = exc.args[0]
+        if code == errno.ENOENT:
+            return HardwareError(
+                f"port {self.port_name}: no such device. Is the USB adapter (U2D2) plugged in? "
+                "List ports with `ls /dev/ttyUSB* /dev/ttyACM*`, or use --sim for the "
+                "simulated bus."
+            )
+        if code in (errno.EACCES, errno.EPERM):
+            return HardwareError(
+                f"port {self.port_name}: permission denied. Add yourself to the group that "
+                f"owns it (`sudo usermod -aG dialout $USER`, then log in again), or check "
+                f"`ls -l {self.port_name}`."
+            )
+        if code == errno.EBUSY:
+            return HardwareError(f"port {self.port_name}: busy; another program has it open")
+        return HardwareError(f"port {self.port_name}: cannot open: {exc}")
+
+    def close(self) -> None:
+        with self.lock:
+            if self._port is not None:
+                try:
+                    self._port.closePort()
+                except Exception:  # closing a vanished device must not mask the real error
+                    pass
+            self._port = None
+
+    def __enter__(self) -> DynamixelBus:
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _require(self) -> _Port:
+        if self._port is None:
+            raise BusError(f"{self.where()}: the port is not open")
+        return self._port
+
+    def _io_error(self, exc: Exception) -> BusError:
+        if self._port is not None:
+            self._port.is_using = False
+        return BusError(
+            f"{self.where()}: device disconnected or failing ({exc})", None, "device disconnected"
+        )
+
+    # single-servo transactions
+
+    def _check(self, sid: int, result: int, error: int, what: str) -> None:
+        if result != COMM_SUCCESS:
+            reason = comm_reason(result)
+            raise BusError(f"{self.servo(sid)}: {what}: {reason}", sid, reason)
+        if error & ALERT_BIT:
+            raise self._alert(sid)
+        if error:
+            reason = status_error_words(error)
+            raise BusError(f"{self.servo(sid)}: {what}: {reason}", sid, reason)
+
+    def _alert(self, sid: int) -> BusError:
+        """The error for a servo whose reply had the alert bit: its status in words."""
+        try:
+            bits = self.hardware_error(sid)
+        except ServoHardwareError as exc:
+            return exc
+        except BusError as exc:
+            return BusError(
+                f"{self.servo(sid)}: hardware error (its Hardware Error Status could not be "
+                f"read: {exc.reason})",
+                sid,
+                "hardware error",
+            )
+        return ServoHardwareError(
+            f"{self.servo(sid)}: hardware error: {hardware_error_words(bits)}", sid, bits
+        )
+
+    def ping(self, sid: int) -> ServoInfo:
+        """Model number and firmware of one servo (from its ping reply)."""
+        with self.lock:
+            port = self._require()
+            packet = [0] * 10
+            packet[4], packet[5], packet[6], packet[7] = sid, 3, 0, 1  # id, length, PING
+            try:
+                rx, result, error = self._ph.txRxPacket(port, packet)
+            except (serial.SerialException, OSError) as exc:
+                raise self._io_error(exc) from None
+            if result != COMM_SUCCESS:
+                reason = comm_reason(result)
+                raise BusError(f"{self.servo(sid)}: ping: {reason}", sid, reason)
+            if len(rx) < 14:
+                raise BusError(f"{self.servo(sid)}: ping: short reply", sid, "short reply")
+            info = ServoInfo(sid, rx[9] | (rx[10] << 8), rx[11])
+            if error & ~ALERT_BIT:
+                reason = status_error_words(error)
+                raise BusError(f"{self.servo(sid)}: ping: {reason}", sid, reason)
+            return info
+
+    def scan(self, ids: Iterable[int] | None = None) -> list[ServoInfo]:
+        """Servos that answer: ids given are pinged one by one; with none, a broadcast
+        ping finds every id at once (and its answers are confirmed one by one)."""
+        with self.lock:
+            port = self._require()
+            found: dict[int, ServoInfo] = {}
+            if ids is None:
+                try:
+                    replies, result = self._ph.broadcastPing(port)
+                except (serial.SerialException, OSError) as exc:
+                    raise self._io_error(exc) from None
+                candidates = sorted(replies) if result == COMM_SUCCESS else []
+                if result not in (COMM_SUCCESS, COMM_RX_TIMEOUT):
+                    candidates = list(range(0, 253))  # garbled: ask each id
+                ids = sorted(set(candidates) | set(self.ids))
+            for sid in ids:
+                try:
+                    found[sid] = self.ping(sid)
+                except BusError as exc:
+                    if exc.servo_id is None:
+                        raise
+            return [found[k] for k in sorted(found)]
+
+    def read(self, sid: int, address: tuple[int, int]) -> int:
+        with self.lock:
+            port = self._require()
+            addr, size = address
+            fn = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}
+            try:
+                value, result, error = fn[size](port, sid, addr)
+            except (serial.SerialException, OSError) as exc:
+                raise self._io_error(exc) from None
+            self._check(sid, result, error, f"read address {addr}")
+            if size == 4 and value >= 1 << 31:
+                value -= 1 << 32
+            return int(value)
+
+    def write(self, sid: int, address: tuple[int, int], value: int) -> None:
+        with self.lock:
+            port = self._require()
+            addr, size = address
+            fn = {
+                1: self._ph.write1ByteTxRx,
+                2: self._ph.write2ByteTxRx,
+                4: self._ph.write4ByteTxRx,
+            }
+            try:
+                result, error = fn[size](port, sid, addr, int(value) & ((1 << (8 * size)) - 1))
+            except (serial.SerialException, OSError) as exc:
+                raise self._io_error(exc) from None
+            self._check(sid, result, error, f"write address {addr}")
+
+    def reboot(self, sid: int) -> None:
+        """Reboot one servo (clears its hardware error; torque is off afterwards)."""
+        with self.lock:
+            port = self._require()
+            try:
+                result, error = self._ph.reboot(port, sid)
+            except (serial.SerialException, OSError) as exc:
+                raise self._io_error(exc) from None
+            if result != COMM_SUCCESS:
+                reason = comm_reason(result)
+                raise BusError(f"{self.servo(sid)}: reboot: {reason}", sid, reason)
+            if error & ~ALERT_BIT:
+                reason = status_error_words(error)
+                raise BusError(f"{self.servo(sid)}: reboot: {reason}", sid, reason)
+
+    def hardware_error(self, sid: int) -> int:
+        """The Hardware Error Status bits of one servo (0 = none)."""
+        with self.lock:
+            port = self._require()
+            try:
+                value, result, _ = self._ph.read1ByteTxRx(port, sid, ADDR_HARDWARE_ERROR[0])
+            except (serial.SerialException, OSError) as exc:
+                raise self._io_error(exc) from None
+            if result != COMM_SUCCESS:
+                reason = comm_reason(result)
+                raise BusError(
+                    f"{self.servo(sid)}: read hardware error status: {reason}", sid, reason
+                )
+            return int(value)
+
+    # whole-arm setup
+
+    def check_servos(self, models: Sequence[int] | None = None) -> list[ServoInfo]:
+        """Ping every configured servo; a clear error if none or some do not answer."""
+        with self.lock:
+            infos, missing = [], []
+            for sid in self.ids:
+                try:
+                    infos.append(self.ping(sid))
+                except BusError as exc:
+                    if exc.servo_id is None:
+                        raise
+                    missing.append(sid)
+            if len(missing) == len(self.ids):
+                raise HardwareError(
+                    f"{self.where()}: no servo answers (expected ids "
+                    f"{', '.join(map(str, self.ids))}). Check the servos' power supply and "
+                    "cable, the baud rate (--baud) and the ids (`twin scan`)."
+                )
+            if missing:
+                raise HardwareError(
+                    f"{self.where()}: "
+                    + ", ".join(self.servo(s) for s in missing)
+                    + " did not answer; the others did. Check the cable to "
+                    "that servo and its id (`twin scan`)."
+                )
+            if models is not None:
+                for info, want in zip(infos, models, strict=True):
+                    if info.model_number != want:
+                        raise HardwareError(
+                            f"{self.servo(info.servo_id)} is a {info.model_name} "
+                            f"(model {info.model_number}), the config says "
+                            f"{MODEL_NAMES.get(want, want)} (model {want})"
+                        )
+            return infos
+
+    def configure(
+        self,
+        operating_mode: int = POSITION_MODE,
+        profile_velocity: Sequence[float] | None = None,
+        profile_acceleration: Sequence[float] | None = None,
+    ) -> None:
+        """Return delay 0, operating mode, profiles (rad/s, rad/s²; 0 = off).
+
+        EEPROM values are written only where they differ, turning that servo's torque
+        off first (EEPROM is writable only with torque off, as on the real servo)."""
+        with self.lock:
+            for k, sid in enumerate(self.ids):
+                delay = self.read(sid, ADDR_RETURN_DELAY)
+                mode = self.read(sid, ADDR_OPERATING_MODE)
+                if delay != 0 or mode != operating_mode:
+                    if self.read(sid, ADDR_TORQUE_ENABLE):
+                        self.write(sid, ADDR_TORQUE_ENABLE, 0)
+                    if delay != 0:
+                        self.write(sid, ADDR_RETURN_DELAY, 0)
+                    if mode != operating_mode:
+                        self.write(sid, ADDR_OPERATING_MODE, operating_mode)
+                if profile_velocity is not None:
+                    raw = round(float(profile_velocity[k]) / PROFILE_VELOCITY_UNIT)
+                    self.write(sid, ADDR_PROFILE_VELOCITY, raw)
+                if profile_acceleration is not None:
+                    raw = round(float(profile_acceleration[k]) / PROFILE_ACCELERATION_UNIT)
+                    self.write(sid, ADDR_PROFILE_ACCELERATION, raw)
+
+    def set_torque(self, enabled: bool, ids: Iterable[int] | None = None) -> None:
+        """Torque on or off, servo by servo, each write confirmed."""
+        with self.lock:
+            for sid in self.ids if ids is None else ids:
+                self.write(sid, ADDR_TORQUE_ENABLE, 1 if enabled else 0)
+
+    def torque_off_all(self) -> list[int]:
+        """Emergency stop: torque off on every servo as fast as the bus allows.
+
+        One sync write reaches every servo at once; each servo is then asked, and any
+        that still has torque on gets its own write. Returns ids not confirmed off."""
+        with self.lock:
+            port = self._require()
+            group = GroupSyncWrite(port, self._ph, *ADDR_TORQUE_ENABLE)
+            for sid in self.ids:
+                group.addParam(sid, [0])
+            try:
+                group.txPacket()
+            except (serial.SerialException, OSError):
+                port.is_using = False
+            unconfirmed = []
+            for sid in self.ids:
+                try:
+                    if self.read(sid, ADDR_TORQUE_ENABLE):
+                        self.write(sid, ADDR_TORQUE_ENABLE, 0)
+                except ServoHardwareError:
+                    pass  # the reply came: the write above reached it; its error is known
+                except BusError:
+                    try:
+                        self.write(sid, ADDR_TORQUE_ENABLE, 0)
+                    except BusError:
+                        unconfirmed.append(sid)
+            return unconfirmed
+
+    # the control cycle: one packet each way
+
+    def write_goals(self, ticks: np.ndarray) -> None:
+        """Goal positions (J,) int ticks, all servos in one GroupSyncWrite."""
+        with self.lock:
+            port = self._require()
+            data = np.asarray(ticks, dtype="<i4").view(np.uint8).reshape(-1, 4).tolist()
+            gsw = self._gsw
+            for sid, row in zip(self.ids, data, strict=True):
+                gsw.changeParam(sid, row)
+            try:
+                result = gsw.txPacket()
+            except (serial.SerialException, OSError) as exc:
+                raise self._io_error(exc) from None
+            finally:
+                port.is_using = False
+            if result != COMM_SUCCESS:
+                reason = comm_reason(result)
+                raise BusError(f"{self.where()}: sync write of goals: {reason}", None, reason)
+
+    def request_positions(self) -> None:
+        """Send the GroupSyncRead request for present positions (replies follow)."""
+        with self.lock:
+            port = self._require()
+            try:
+                result = self._gsr.txPacket()
+            except (serial.SerialException, OSError) as exc:
+                raise self._io_error(exc) from None
+            if result != COMM_SUCCESS:
+                port.is_using = False
+                reason = comm_reason(result)
+                raise BusError(f"{self.where()}: sync read request: {reason}", None, reason)
+
+    def receive_positions(self) -> ReadResult:
+        """Collect the status replies of the request sent by request_positions.
+
+        Replies are matched by id, so one lost or corrupt reply does not take the
+        others with it; each servo without a valid reply is named with its reason."""
+        with self.lock:
+            port = self._require()
+            n = len(self.ids)
+            ok = np.zeros(n, dtype=bool)
+            raw = [None] * n
+            res = ReadResult(self._last_ticks.copy(), ok)
+            corrupt = 0
+            try:
+                for _ in range(n + 2):
+                    if ok.all():
+                        break
+                    rx, result = self._ph.rxPacket(port, False)
+                    if result == COMM_RX_TIMEOUT:
+                        break
+                    if result != COMM_SUCCESS:
+                        corrupt += 1
+                        if result != COMM_RX_CORRUPT:
+                            break
+                        continue
+                    k = self._slot.get(rx[4])
+                    if k is None or len(rx) < 15 or (rx[5] | rx[6] << 8) != 8:
+                        corrupt += 1
+                        continue
+                    error = rx[8]
+                    if error & ALERT_BIT:
+                        res.alerts.append(rx[4])
+                    if error & ~ALERT_BIT:
+                        res.errors[rx[4]] = status_error_words(error)
+                        continue
+                    raw[k] = rx[9:13]
+                    ok[k] = True
+            except (serial.SerialException, OSError) as exc:
+                raise self._io_error(exc) from None
+            finally:
+                port.is_using = False
+            if ok.any():
+                got = np.array([r for r in raw if r is not None], dtype=np.uint8)
+                res.ticks[ok] = got.reshape(-1).view("<i4")
+                self._last_ticks = res.ticks.copy()
+            why = "corrupt reply (bad CRC or truncated packet)" if corrupt else "no reply (timeout)"
+            for k in np.flatnonzero(~ok):
+                sid = self.ids[k]
+                res.reasons[sid] = res.errors.get(sid, why)
+            return res
+
+    def read_positions(self) -> ReadResult:
+        """Present positions of every servo: one GroupSyncRead."""
+        with self.lock:
+            self.request_positions()
+            return self.receive_positions()
+
+    def read_positions_strict(self) -> np.ndarray:
+        """Present positions, or BusError naming the first servo that failed."""
+        res = self.read_positions()
+        if res.alerts:
+            raise self._alert(res.alerts[0])
+        if not res.ok.all():
+            sid, reason = next(iter(res.reasons.items()))
+            raise BusError(f"{self.servo(sid)}: read present position: {reason}", sid, reason)
+        return res.ticks
+
+    def sync_read(self, address: tuple[int, int]) -> dict[int, int]:
+        """One value of every servo (setup and tests; not the control cycle)."""
+        with self.lock:
+            port = self._require()
+            group = GroupSyncRead(port, self._ph, *address)
+            for sid in self.ids:
+                group.addParam(sid)
+            try:
+                result = group.txRxPacket()
+            except (serial.SerialException, OSError) as exc:
+                raise self._io_error(exc) from None
+            finally:
+                port.is_using = False
+            if result != COMM_SUCCESS:
+                reason = comm_reason(result)
+                raise BusError(f"{self.where()}: sync read of address {address[0]}: {reason}")
+            return {sid: int(group.getData(sid, *address)) for sid in self.ids}
+
+
+__all__ = [
+    "BROADCAST_ID",
+    "BusError",
+    "DynamixelBus",
+    "ReadResult",
+    "ServoHardwareError",
+    "ServoInfo",
+    "bus_limit_hz",
+    "cycle_bytes",
+    "hardware_error_words",
+]
