@@ -125,6 +125,10 @@ class SimBus:
     def set_temperature(self, servo_id: int, celsius: float) -> None:
         self.servo(servo_id).set_temperature(celsius)
 
+    def set_load(self, servo_id: int, milliamps: float) -> None:
+        """An outside load drawing extra motor current (heats the servo)."""
+        self.servo(servo_id).external_current_ma = milliamps
+
     # ------------------------------------------------------------------ faults
     def unplug(self, servo_id: int) -> None:
         """The servo stops answering (cable pulled)."""

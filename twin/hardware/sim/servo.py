@@ -10,6 +10,7 @@ first-order lag; over-limit temperature or input voltage set the Hardware Error 
 from __future__ import annotations
 
 import math
+import struct
 import time
 from collections.abc import Callable
 
@@ -55,12 +56,25 @@ A_POSITION_TRAJECTORY = 140
 A_PRESENT_VOLTAGE = 144
 A_PRESENT_TEMPERATURE = 146
 
+# Realtime Tick .. Present Temperature (120-146), packed in one call on every read.
+_PRESENT = struct.Struct("<HBBhhiiiiHB")
+assert _PRESENT.size == A_PRESENT_TEMPERATURE + 1 - A_REALTIME_TICK
+PRESENT_START, PRESENT_END = A_REALTIME_TICK, A_PRESENT_TEMPERATURE + 1
+
 AMBIENT_C = 28.0
 THERMAL_TAU_S = 120.0
 
 
 def _i(table: bytearray, address: int, size: int, signed: bool = False) -> int:
     return int.from_bytes(table[address : address + size], "little", signed=signed)
+
+
+def _clamp16(v: int) -> int:
+    return -32768 if v < -32768 else 32767 if v > 32767 else v
+
+
+def _clamp32(v: int) -> int:
+    return -(1 << 31) if v < -(1 << 31) else (1 << 31) - 1 if v > (1 << 31) - 1 else v
 
 
 def _put(table: bytearray, address: int, size: int, value: int, signed: bool = False) -> None:
@@ -151,7 +165,7 @@ class SimServo:
         if return_delay is not None:
             _put(self.table, A_RETURN_DELAY, 1, return_delay)
         self.plugged = True
-        self.external_current_ma = 0.0
+        self._external_ma = 0.0
         self.input_voltage = self.spec.nominal_voltage
         self._pending: tuple[int, bytes] | None = None
         self._busy_until = 0.0
@@ -162,6 +176,7 @@ class SimServo:
         self._plan_end = now
         self._plan_goal = self._x
         self._velocity_mode_v: float | None = None
+        self._profile_type = 0
         self._t = now
         self._temperature = AMBIENT_C
         self._current_ma = 0.0
@@ -299,6 +314,12 @@ class SimServo:
             self._plan = plan
             self._plan_goal = goal
             self._plan_end = t
+            if math.isinf(amax):
+                self._profile_type = 0x10  # rectangular
+            elif any(seg[4] == 0 for seg in plan):
+                self._profile_type = 0x30  # trapezoidal
+            else:
+                self._profile_type = 0x20  # triangular
             return
         # current / PWM modes: no load model, the horn stays where it is
         self._plan = []
@@ -307,32 +328,33 @@ class SimServo:
 
     def _advance(self, now: float) -> None:
         dt = now - self._t
-        if dt < 0:
+        if dt <= 0:
             return
         x, v, a = self._state_at(now)
         if self._plan and now >= self._plan_end and self._velocity_mode_v is None:
             self._plan = []
             self._plan_goal = x
         self._x, self._v, self._accel = x, v, a
-        # electrical and thermal model
-        if self.torque_enabled:
-            vphys = self._phys_vmax()
-            hold = 0.03 * self.spec.stall_current_ma
-            moving = 0.06 * self.spec.stall_current_ma * min(abs(v) / vphys, 1.0)
-            inertia = 0.002 * abs(a) if not math.isinf(a) else 0.0
-            sign = math.copysign(1.0, a if a else (v if v else 1.0))
-            current = sign * (hold + moving + inertia) + self.external_current_ma
-        else:
-            current = 0.0
-        self._current_ma = current
-        if dt > 0:
+        if dt > 0:  # the current since the last update heats the windings
             k = 100.0 / (self.spec.stall_current_ma / 1000.0) ** 2  # °C per A² at steady state
-            steady = AMBIENT_C + k * (current / 1000.0) ** 2
+            steady = AMBIENT_C + k * (self._current_ma / 1000.0) ** 2
             self._temperature = steady + (self._temperature - steady) * math.exp(
                 -dt / THERMAL_TAU_S
             )
+        self._current_ma = self._current_now()
         self._t = now
         self._check_hardware()
+
+    def _current_now(self) -> float:
+        """Motor current (mA): holding, speed and acceleration terms plus an external load."""
+        if self.table[A_TORQUE_ENABLE] != 1:
+            return 0.0
+        v, a = self._v, self._accel
+        stall = self.spec.stall_current_ma
+        moving = 0.06 * stall * min(abs(v) / self._phys_vmax(), 1.0)
+        inertia = 0.002 * abs(a) if not math.isinf(a) else 0.0
+        sign = math.copysign(1.0, a if a else (v if v else 1.0))
+        return sign * (0.03 * stall + moving + inertia) + self._external_ma
 
     def _check_hardware(self) -> None:
         t = self.table
@@ -357,35 +379,40 @@ class SimServo:
 
     def _write_present(self, now: float) -> None:
         t = self.table
-        x = round(self._x)
-        _put(t, A_PRESENT_POSITION, 4, x, True)
-        vel_units = round(self._v / ct.TICKS_PER_S_PER_VELOCITY_UNIT)
-        _put(t, A_PRESENT_VELOCITY, 4, vel_units, True)
-        _put(t, A_PRESENT_CURRENT, 2, round(self._current_ma / self.spec.current_unit_ma), True)
-        _put(t, A_PRESENT_TEMPERATURE, 1, round(self._temperature))
-        _put(t, A_PRESENT_VOLTAGE, 2, round(self.input_voltage * 10))
-        _put(t, A_REALTIME_TICK, 2, int(now * 1000) % 32768)
-        moving = now < self._plan_end or abs(vel_units) > _i(t, A_MOVING_THRESHOLD, 4)
-        t[A_MOVING] = 1 if moving else 0
+        self._current_ma = self._current_now()
+        vunit = ct.TICKS_PER_S_PER_VELOCITY_UNIT
+        threshold = int.from_bytes(t[A_MOVING_THRESHOLD : A_MOVING_THRESHOLD + 4], "little")
+        vel_units = round(self._v / vunit)
+        profiling = now < self._plan_end
+        moving = profiling or abs(vel_units) > threshold
         status = 0
-        in_pos = abs(self._plan_goal - self._x) <= _i(t, A_MOVING_THRESHOLD, 4)
-        if self.torque_enabled and not moving and in_pos:
-            status |= 0x01
-        if now < self._plan_end:
-            status |= 0x02
-            segs = len(self._plan)
-            has_cruise = any(seg[4] == 0 for seg in self._plan)
-            status |= (0x30 if has_cruise and segs > 1 else 0x20 if segs > 1 else 0x10) & 0x30
-        t[A_MOVING_STATUS] = status
-        traj_x, traj_v = (self._plan_goal, 0.0) if not self._plan else (self._x, self._v)
-        _put(t, A_POSITION_TRAJECTORY, 4, round(traj_x), True)
-        _put(t, A_VELOCITY_TRAJECTORY, 4, round(traj_v / ct.TICKS_PER_S_PER_VELOCITY_UNIT), True)
-        pwm_limit = _i(t, 36, 2)
+        torque = t[A_TORQUE_ENABLE] == 1
+        if torque and not moving and abs(self._plan_goal - self._x) <= threshold:
+            status |= 0x01  # in position
+        if profiling:
+            status |= 0x02 | self._profile_type
+        traj_x, traj_v = (self._x, self._v) if self._plan else (self._plan_goal, 0.0)
         pwm = 0
-        if self.torque_enabled:
-            pwm = round(pwm_limit * min(abs(self._v) / self._phys_vmax(), 1.0))
-            pwm = int(math.copysign(pwm, self._v)) if self._v else 0
-        _put(t, A_PRESENT_PWM, 2, pwm, True)
+        if torque and self._v:
+            pwm_limit = t[36] | t[37] << 8
+            pwm = round(
+                math.copysign(pwm_limit * min(abs(self._v) / self._phys_vmax(), 1.0), self._v)
+            )
+        _PRESENT.pack_into(
+            t,
+            A_REALTIME_TICK,
+            int(now * 1000) % 32768,
+            1 if moving else 0,
+            status,
+            pwm,
+            _clamp16(round(self._current_ma / self.spec.current_unit_ma)),
+            _clamp32(vel_units),
+            _clamp32(round(self._x)),
+            _clamp32(round(traj_v / vunit)),
+            _clamp32(round(traj_x)),
+            min(max(round(self.input_voltage * 10), 0), 0xFFFF),
+            min(max(round(self._temperature), 0), 255),
+        )
 
     def sync(self, now: float | None = None) -> None:
         """Bring the state and the present-value registers up to ``now``."""
@@ -429,6 +456,17 @@ class SimServo:
         self._advance(self.clock())
         return self._temperature
 
+    @property
+    def external_current_ma(self) -> float:
+        """Extra motor current from an outside load (a stalled or pushed joint), mA."""
+        return self._external_ma
+
+    @external_current_ma.setter
+    def external_current_ma(self, ma: float) -> None:
+        self._advance(self.clock())
+        self._external_ma = float(ma)
+        self._current_ma = self._current_now()
+
     def set_hardware_error(self, bits: int) -> None:
         """Set Hardware Error Status bits (ct.HW_*); shutdown bits turn torque off."""
         now = self.clock()
@@ -463,7 +501,9 @@ class SimServo:
         """(error, data) for a Read of ``length`` bytes at ``address``."""
         if length <= 0 or address < 0 or address + length > self.spec.table_size:
             return p.ERR_ACCESS, b""
-        self.sync(now)
+        self._advance(now)
+        if address < PRESENT_END and address + length > PRESENT_START:
+            self._write_present(now)
         return 0, bytes(self.table[address : address + length])
 
     def check_write(self, address: int, data: bytes) -> int:
@@ -517,7 +557,6 @@ class SimServo:
         self._advance(now)
         err = self.check_write(address, data)
         if err:
-            self._write_present(now)
             return self.status_error(err)
         end = address + len(data)
         old = bytes(self.table[address:end])
@@ -530,7 +569,6 @@ class SimServo:
         if block_torque:  # a shutdown error holds torque off until reboot
             self.table[A_TORQUE_ENABLE] = 0
         self._after_write(address, end, now, old)
-        self._write_present(now)
         return self.status_error()
 
     def _after_write(self, start: int, end: int, now: float, old: bytes | None = None) -> None:
