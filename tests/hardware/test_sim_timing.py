@@ -117,3 +117,24 @@ def test_sim_bus_command_prints_a_device_the_sdk_opens():
     )
     assert bad.returncode == 1
     assert "does not support 12345 baud" in bad.stderr
+
+
+def test_sim_bus_for_the_bundled_config_starts_at_the_zero_offsets():
+    from twin.hardware.config import default_config_path, load_config
+
+    cfg = load_config(default_config_path())
+    cmd = [sys.executable, "-m", "twin.hardware.sim", "--config", str(cfg.path)]
+    proc = subprocess.Popen(
+        [*cmd, "--no-timing", "--duration", "20"], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert "5 servos" in proc.stdout.readline()
+        port = open_port(proc.stdout.readline().strip(), cfg.baudrate)
+        ph = PacketHandler(2.0)
+        for j in cfg.joints:
+            assert ph.ping(port, j.servo_id)[:2] == (1020, COMM_SUCCESS)
+            assert ph.read4ByteTxRx(port, j.servo_id, 132)[0] == j.zero_offset_ticks
+        port.closePort()
+    finally:
+        proc.kill()
+        proc.wait()

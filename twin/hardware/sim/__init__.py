@@ -15,6 +15,7 @@ from twin.hardware.sim.bus import (
     Reply,
     SimBus,
     make_bus,
+    make_bus_for_config,
 )
 from twin.hardware.sim.control_table import (
     HARDWARE_ERROR_NAMES,
@@ -58,6 +59,7 @@ __all__ = [
     "SimBusServer",
     "SimServo",
     "make_bus",
+    "make_bus_for_config",
     "model_spec",
     "open_pty",
     "wire_time",

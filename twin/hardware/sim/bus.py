@@ -8,7 +8,9 @@ unplugged servos, a dead bus) use a seeded random generator and are deterministi
 
 from __future__ import annotations
 
+import functools
 import random
+import threading
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -49,8 +51,22 @@ class Faults:
     garbage: bytes = b"\x00\x55\xff\x13\xfd"
 
 
+def _locked(method):
+    """Run a SimBus method under the bus lock (a server thread handles packets meanwhile)."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self.lock:
+            return method(self, *args, **kwargs)
+
+    return wrapper
+
+
 class SimBus:
-    """Servos sharing one Protocol 2.0 bus at ``baudrate`` bits per second."""
+    """Servos sharing one Protocol 2.0 bus at ``baudrate`` bits per second.
+
+    Its public methods take ``lock``, so tests may call them while a server thread serves
+    the bus; reach into ``servo(id)`` directly only while no transaction is running."""
 
     def __init__(
         self,
@@ -61,6 +77,7 @@ class SimBus:
         clock: Clock | None = None,
     ):
         self.baudrate = int(baudrate)
+        self.lock = threading.RLock()
         self.clock = clock or time.perf_counter
         self.servos: list[SimServo] = []
         self.connected = True
@@ -73,6 +90,7 @@ class SimBus:
             self.add(servo)
 
     # ------------------------------------------------------------------ servos
+    @_locked
     def add(self, servo: SimServo) -> SimServo:
         servo.clock = self.clock
         self.servos.append(servo)
@@ -98,76 +116,95 @@ class SimBus:
         return out
 
     # convenience forwards (also reachable through a SimBusProcess proxy)
+    @_locked
     def get(self, servo_id: int, name: str) -> int:
         return self.servo(servo_id).get(name)
 
+    @_locked
     def set(self, servo_id: int, name: str, value: int) -> None:
         self.servo(servo_id).set(name, value)
 
+    @_locked
     def position(self, servo_id: int) -> float:
         return self.servo(servo_id).position
 
+    @_locked
     def positions(self) -> dict[int, float]:
         return {s.id: s.position for s in self.servos}
 
+    @_locked
     def move_by_hand(self, servo_id: int, ticks: float) -> None:
         self.servo(servo_id).move_by_hand(ticks)
 
+    @_locked
     def set_position(self, servo_id: int, ticks: float) -> None:
         self.servo(servo_id).set_position(ticks)
 
+    @_locked
     def set_hardware_error(self, servo_id: int, bits: int) -> None:
         self.servo(servo_id).set_hardware_error(bits)
 
+    @_locked
     def set_input_voltage(self, servo_id: int, volts: float) -> None:
         self.servo(servo_id).set_input_voltage(volts)
 
+    @_locked
     def set_temperature(self, servo_id: int, celsius: float) -> None:
         self.servo(servo_id).set_temperature(celsius)
 
+    @_locked
     def set_load(self, servo_id: int, milliamps: float) -> None:
         """An outside load drawing extra motor current (heats the servo)."""
         self.servo(servo_id).external_current_ma = milliamps
 
     # ------------------------------------------------------------------ faults
+    @_locked
     def unplug(self, servo_id: int) -> None:
         """The servo stops answering (cable pulled)."""
         self.servo(servo_id).plugged = False
 
+    @_locked
     def plug(self, servo_id: int) -> None:
         """Reconnect the servo; it keeps its state (a pulled data line, not power)."""
         self.servo(servo_id).plugged = True
 
+    @_locked
     def unplug_all(self) -> None:
         """Nothing on the bus answers."""
         self.connected = False
 
+    @_locked
     def plug_all(self) -> None:
         self.connected = True
 
+    @_locked
     def drop_requests(self, count: int = 0, rate: float | None = None) -> None:
         """Lose the next ``count`` instruction packets, and/or each with probability ``rate``."""
         self.faults.drop_next = count
         if rate is not None:
             self.faults.drop_rate = rate
 
+    @_locked
     def corrupt_replies(self, count: int = 0, rate: float | None = None) -> None:
         """Damage the CRC of the next ``count`` replies, and/or each with probability ``rate``."""
         self.faults.corrupt_next = count
         if rate is not None:
             self.faults.corrupt_rate = rate
 
+    @_locked
     def delay_replies(self, seconds: float, count: int = -1) -> None:
         """Hold replies back ``seconds`` (the next ``count`` of them; -1 = until cleared)."""
         self.faults.delay_s = seconds
         self.faults.delay_next = count
 
+    @_locked
     def garbage_before_replies(self, count: int = 1, noise: bytes | None = None) -> None:
         """Put noise bytes on the wire before the next ``count`` replies."""
         self.faults.garbage_next = count
         if noise is not None:
             self.faults.garbage = bytes(noise)
 
+    @_locked
     def clear_faults(self) -> None:
         self.faults = Faults()
         self.connected = True
@@ -192,6 +229,7 @@ class SimBus:
         return replies
 
     # ------------------------------------------------------------------ protocol
+    @_locked
     def handle(self, item: p.Packet | p.CrcMismatch, now: float | None = None) -> list[Reply]:
         """Replies of the chain to one parsed item (a Packet, or a CrcMismatch)."""
         now = self.clock() if now is None else now
@@ -441,14 +479,35 @@ def make_bus(
     seed: int = 0,
     clock: Clock | None = None,
     models: dict[int, str] | None = None,
+    positions: dict[int, float] | None = None,
     **servo_kwargs,
 ) -> SimBus:
     """A bus of servos ``ids`` (default the OpenMANIPULATOR-X: 11-15, XM430-W350, 1 Mbps).
 
-    ``models`` maps an id to its own model; ``servo_kwargs`` go to every SimServo
-    (position, return_delay, reboot_time_s)."""
+    ``models`` and ``positions`` map an id to its own model and initial Present Position;
+    ``servo_kwargs`` go to every SimServo (position, return_delay, reboot_time_s)."""
     bus = SimBus(baudrate=baudrate, seed=seed, clock=clock)
     for i in ids:
         m = (models or {}).get(i, model)
-        bus.add(SimServo(i, m, baudrate=baudrate, clock=bus.clock, **servo_kwargs))
+        kw = dict(servo_kwargs)
+        if positions and i in positions:
+            kw["position"] = positions[i]
+        bus.add(SimServo(i, m, baudrate=baudrate, clock=bus.clock, **kw))
     return bus
+
+
+def make_bus_for_config(config, baudrate: int | None = None, **kwargs) -> SimBus:
+    """A bus with the servos of an arm config (anything with ``.baudrate`` and ``.joints``
+    whose items have ``.servo_id`` and ``.model``, like twin.hardware.config.ArmConfig).
+    Each servo starts at its joint's ``zero_offset_ticks`` (the rest pose) where given."""
+    joints = list(config.joints)
+    kwargs.setdefault(
+        "positions",
+        {j.servo_id: j.zero_offset_ticks for j in joints if hasattr(j, "zero_offset_ticks")},
+    )
+    return make_bus(
+        [j.servo_id for j in joints],
+        baudrate=baudrate or config.baudrate,
+        models={j.servo_id: j.model for j in joints},
+        **kwargs,
+    )

@@ -5,7 +5,13 @@ from __future__ import annotations
 import sys
 
 from twin.errors import ConfigError
-from twin.hardware.sim.bus import DEFAULT_BAUDRATE, DEFAULT_IDS, DEFAULT_MODEL, make_bus
+from twin.hardware.sim.bus import (
+    DEFAULT_BAUDRATE,
+    DEFAULT_IDS,
+    DEFAULT_MODEL,
+    make_bus,
+    make_bus_for_config,
+)
 from twin.hardware.sim.server import serve_forever
 
 
@@ -56,31 +62,22 @@ def _parse_ids(text: str) -> list[int]:
     return ids
 
 
-def _servos_from_config(path: str) -> tuple[list[int], dict[int, str], int]:
-    from twin.hardware.config import load_config  # lazy: the config layer is optional here
-
-    cfg = load_config(path)
-    ids = [j.servo_id for j in cfg.joints]
-    return ids, {j.servo_id: j.model for j in cfg.joints}, cfg.baudrate
-
-
 def run(args) -> int:
-    ids: list[int] = list(DEFAULT_IDS)
-    models: dict[int, str] = {}
-    baud = DEFAULT_BAUDRATE
-    source = "OpenMANIPULATOR-X defaults"
-    if args.config:
-        ids, models, baud = _servos_from_config(args.config)
+    kwargs = {"seed": args.seed}
+    if args.return_delay is not None:
+        kwargs["return_delay"] = args.return_delay
+    if args.config and not args.ids:
+        from twin.hardware.config import load_config  # lazy: only --config needs it
+
+        bus = make_bus_for_config(load_config(args.config), baudrate=args.baud, **kwargs)
         source = args.config
-    if args.ids:
-        ids = _parse_ids(args.ids)
-        models = {}
-        source = "--ids"
-    model = args.model or DEFAULT_MODEL
-    if args.baud:
-        baud = args.baud
-    kwargs = {} if args.return_delay is None else {"return_delay": args.return_delay}
-    bus = make_bus(ids, model, baudrate=baud, seed=args.seed, models=models, **kwargs)
+    else:
+        ids = _parse_ids(args.ids) if args.ids else list(DEFAULT_IDS)
+        source = "--ids" if args.ids else "OpenMANIPULATOR-X defaults"
+        bus = make_bus(
+            ids, args.model or DEFAULT_MODEL, baudrate=args.baud or DEFAULT_BAUDRATE, **kwargs
+        )
+    baud = bus.baudrate
     timing = not args.no_timing
 
     def ready(device: str) -> None:
