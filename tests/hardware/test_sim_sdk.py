@@ -278,3 +278,27 @@ def test_server_closes_cleanly():
             port.closePort()
     assert threading.active_count() == before_threads
     assert len(os.listdir("/proc/self/fd")) == before_fds
+
+
+def test_request_with_bad_crc_gets_a_crc_error_status(sim_port, ph):
+    bad = bytearray(p.encode_instruction(11, p.PING))
+    bad[-2] ^= 0xFF
+    sim_port.clearPort()
+    sim_port.writePort(bytes(bad))
+    sim_port.setPacketTimeout(11)
+    rx, result = ph.rxPacket(sim_port, False)
+    assert result == COMM_SUCCESS
+    assert rx[4] == 11 and rx[8] == p.ERR_CRC
+    assert "CRC" in ph.getRxPacketError(rx[8])
+
+
+def test_in_process_true_timing_waits_for_the_wire(ph):
+    with SimBusServer(make_bus([1], baudrate=57600, return_delay=10), true_timing=True) as sim:
+        port = PortHandler(sim.device)
+        port.openPort()
+        port.setBaudRate(57600)
+        t0 = time.perf_counter()
+        assert ph.ping(port, 1)[:2] == (1020, COMM_SUCCESS)
+        rtt = time.perf_counter() - t0
+        port.closePort()
+    assert rtt >= (10 + 14) * 10 / 57600 + 10 * 2e-6

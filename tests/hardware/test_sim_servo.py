@@ -3,10 +3,13 @@
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from twin.hardware.sim import SimServo, model_spec
 from twin.hardware.sim import control_table as ct
 from twin.hardware.sim import protocol as p
+from twin.hardware.sim.servo import plan_position
 
 V_UNIT = 0.229 * 4096 / 60  # ticks/s per Profile Velocity unit
 A_UNIT = 214.577 * 4096 / 3600  # ticks/s² per Profile Acceleration unit
@@ -248,3 +251,31 @@ def test_other_models_differ_where_the_emanual_says():
     assert xl330.get("Current Limit") == 1750
     with pytest.raises(ct.ControlTableError, match="does not support"):
         SimServo(3, "XL330-M288", baudrate=4_500_000)
+
+
+@given(
+    st.floats(-5000, 5000),
+    st.floats(-4000, 4000),
+    st.floats(-5000, 5000),
+    st.floats(50, 4000),
+    st.one_of(st.just(math.inf), st.floats(100, 50000)),
+)
+@settings(max_examples=300, deadline=None)
+def test_motion_plan_is_continuous_bounded_and_ends_at_rest_on_goal(x0, v0, goal, vmax, amax):
+    if math.isinf(amax):
+        v0 = 0.0  # unlimited acceleration: the start velocity does not matter
+    segs = plan_position(x0, v0, goal, vmax, amax)
+    x, v = x0, v0 if segs else 0.0
+    for dur, xs, vs, a in segs:
+        assert dur >= 0
+        assert xs == pytest.approx(x, abs=1e-6)
+        if not math.isinf(amax):  # finite acceleration: no velocity jumps
+            assert vs == pytest.approx(v, abs=1e-6)
+        assert abs(a) <= amax * (1 + 1e-9) or a == 0
+        v_end = vs + a * dur
+        # speed never grows beyond the larger of vmax and the starting speed
+        assert max(abs(vs), abs(v_end)) <= max(vmax, abs(v0)) * (1 + 1e-9) + 1e-9
+        x, v = xs + vs * dur + 0.5 * a * dur * dur, v_end
+    assert x == pytest.approx(goal, abs=1e-6)
+    if not math.isinf(amax):
+        assert v == pytest.approx(0.0, abs=1e-6)

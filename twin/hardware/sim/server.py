@@ -15,6 +15,7 @@ import heapq
 import json
 import os
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -243,7 +244,11 @@ def serve_forever(
 
 
 def child_main(control_fd: int, bus_kwargs: dict, true_timing: bool) -> None:
-    """Entry of the SimBusProcess child: serve a bus, take SimBus calls on ``control_fd``."""
+    """Entry of the SimBusProcess child: serve a bus, take SimBus calls on ``control_fd``.
+
+    Ctrl-C is ignored: the parent decides when the bus goes away (after its emergency stop
+    has reached the servos); the child also ends when the parent's end of the pipe closes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     conn = Connection(control_fd)
     bus = make_bus(**bus_kwargs)
     master, slave, device = open_pty()
