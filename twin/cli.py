@@ -17,6 +17,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "twin.animation.commands",
     "twin.bench.command",
     "twin.hardware.sim.command",
+    "twin.render.commands",
 )
 
 

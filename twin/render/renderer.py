@@ -238,6 +238,7 @@ class Renderer:
             index_element_size=4,
         )
         self.draw_calls = 0  # of the last frame (for tests and the FPS overlay)
+        self.instancing = True  # False: one draw call per rig and mesh (a reference)
 
         self._own_target = target is None
         self.samples = samples
@@ -400,6 +401,8 @@ class Renderer:
                 len(rig.skinning),
                 None if rig.ghost is None else id(rig.ghost),
             )
+            if not self.instancing:
+                key = key + (base,)
             g = groups.get(key)
             if g is not None and g["next"] == base:
                 g["count"] += 1
@@ -464,8 +467,10 @@ class Renderer:
             ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
             for base, stride, count, mats, ghost in ghosts:
                 fbo.color_mask = (False, False, False, False)
+                fbo.use()  # moderngl applies a framebuffer's colour mask when it is bound
                 self._draw_group(prog, base, stride, count, mats, ghost)
                 fbo.color_mask = (True, True, True, True)
+                fbo.use()
                 ctx.depth_func = "<="
                 ctx.depth_mask = False
                 self._draw_group(prog, base, stride, count, mats, ghost)
@@ -552,6 +557,9 @@ class Renderer:
         prog = self.programs["feedback"]
         prog["boneBase"].value = 0
         prog["bonesPerInstance"].value = 0
+        # a surfaceless EGL context has no complete default framebuffer, and a draw
+        # (even with rasterizer discard) into an incomplete one is dropped
+        self.target.use()
         out = self.ctx.buffer(reserve=gm.vertex_count * 6 * 4)
         try:
             gm.vaos["feedback"].transform(out, mode=self.ctx.POINTS, vertices=gm.vertex_count)

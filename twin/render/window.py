@@ -225,9 +225,17 @@ class Viewer:
 
     def screenshot(self) -> np.ndarray:
         """The window's current back buffer as (H, W, 4) uint8, top row first."""
+        from pyglet import gl
+
+        # moderngl's screen.read selects a colour attachment, which the default
+        # framebuffer does not have (GL_INVALID_OPERATION on Mesa): read it directly
         w, h = self.window.get_framebuffer_size()
-        data = self.ctx.screen.read(viewport=(0, 0, w, h), components=4, alignment=1)
-        return np.frombuffer(data, np.uint8).reshape(h, w, 4)[::-1].copy()
+        self.ctx.screen.use()
+        buf = (gl.GLubyte * (w * h * 4))()
+        gl.glReadBuffer(gl.GL_BACK)
+        gl.glPixelStorei(gl.GL_PACK_ALIGNMENT, 1)
+        gl.glReadPixels(0, 0, w, h, gl.GL_RGBA, gl.GL_UNSIGNED_BYTE, buf)
+        return np.frombuffer(buf, np.uint8).reshape(h, w, 4)[::-1].copy()
 
     def run(self, max_fps: float = 120.0) -> int:
         period = 1.0 / max_fps if max_fps > 0 else 0.0
