@@ -1,5 +1,6 @@
 """Wire-true timing of the simulated bus in its own process, and `twin sim-bus`."""
 
+import os
 import signal
 import subprocess
 import sys
@@ -74,6 +75,9 @@ def test_low_baud_ping_round_trip_and_proxy_calls():
         assert sim.bus.get(1, "Present Position") == 2348
         with pytest.raises(HardwareError, match="no servo with id 9"):
             sim.bus.get(9, "ID")
+        os.kill(sim._proc.pid, signal.SIGINT)  # a Ctrl-C meant for the parent
+        time.sleep(0.05)
+        assert ph.ping(port, 1)[:2] == (1060, COMM_SUCCESS)
         port.closePort()
         child = sim._proc
     assert child.poll() is not None  # the child process is gone after close

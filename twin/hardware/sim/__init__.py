@@ -1,10 +1,13 @@
 """Simulated DYNAMIXEL Protocol 2.0 servo bus, served on a pseudo-terminal.
 
-    with SimBusServer(make_bus(ids=(11, 12, 13, 14, 15))) as sim:
-        port = dynamixel_sdk.PortHandler(sim.device)   # like /dev/ttyUSB0
-        sim.bus.servo(11).move_by_hand(100)
+    with SimBusServer(make_bus((11, 12, 13, 14, 15))) as sim:   # in-process thread
+        port = dynamixel_sdk.PortHandler(sim.device)              # like /dev/ttyUSB0
+        sim.bus.move_by_hand(11, 100)                             # fault/physics hooks
 
-Use :class:`SimBusProcess` (same bus, separate process) when timing matters.
+    with SimBusProcess((11, 12, 13, 14, 15), baudrate=1_000_000, true_timing=True) as sim:
+        ...  # same, in its own process (timing, benchmarks); sim.bus proxies SimBus calls
+
+``twin sim-bus`` (or ``python -m twin.hardware.sim``) serves one from the command line.
 """
 
 from twin.hardware.sim.bus import (
