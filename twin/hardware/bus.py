@@ -14,6 +14,7 @@ from another thread never interleave packets."""
 from __future__ import annotations
 
 import errno
+import termios
 import threading
 import time
 from collections.abc import Iterable, Sequence
@@ -73,6 +74,8 @@ STATUS_ERRORS = {
     7: "access error (read-only address, or EEPROM write with torque on)",
 }
 ALERT_BIT = 0x80
+# what a vanished device raises from inside the SDK's reads, writes and buffer flushes
+_IO_ERRORS = (serial.SerialException, OSError, termios.error)
 
 COMM_REASONS = {
     COMM_RX_TIMEOUT: "no reply (timeout)",
@@ -239,9 +242,7 @@ class DynamixelBus:
             port.baudrate = self.baudrate
             try:
                 ok = port.setBaudRate(self.baudrate)
-            except serial.SerialException as exc:
-                raise self._open_error(exc) from None
-            except OSError as exc:
+            except _IO_ERRORS as exc:
                 raise self._open_error(exc) from None
             if not ok:
                 raise HardwareError(f"{self.where()}: the SDK cannot set this baud rate")
@@ -337,7 +338,7 @@ class DynamixelBus:
             packet[4], packet[5], packet[6], packet[7] = sid, 3, 0, 1  # id, length, PING
             try:
                 rx, result, error = self._ph.txRxPacket(port, packet)
-            except (serial.SerialException, OSError) as exc:
+            except _IO_ERRORS as exc:
                 raise self._io_error(exc) from None
             if result != COMM_SUCCESS:
                 reason = comm_reason(result)
@@ -359,7 +360,7 @@ class DynamixelBus:
             if ids is None:
                 try:
                     replies, result = self._ph.broadcastPing(port)
-                except (serial.SerialException, OSError) as exc:
+                except _IO_ERRORS as exc:
                     raise self._io_error(exc) from None
                 candidates = sorted(replies) if result == COMM_SUCCESS else []
                 if result not in (COMM_SUCCESS, COMM_RX_TIMEOUT):
@@ -380,7 +381,7 @@ class DynamixelBus:
             fn = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}
             try:
                 value, result, error = fn[size](port, sid, addr)
-            except (serial.SerialException, OSError) as exc:
+            except _IO_ERRORS as exc:
                 raise self._io_error(exc) from None
             self._check(sid, result, error, f"read address {addr}")
             if size == 4 and value >= 1 << 31:
@@ -398,7 +399,7 @@ class DynamixelBus:
             }
             try:
                 result, error = fn[size](port, sid, addr, int(value) & ((1 << (8 * size)) - 1))
-            except (serial.SerialException, OSError) as exc:
+            except _IO_ERRORS as exc:
                 raise self._io_error(exc) from None
             self._check(sid, result, error, f"write address {addr}")
 
@@ -408,7 +409,7 @@ class DynamixelBus:
             port = self._require()
             try:
                 result, error = self._ph.reboot(port, sid)
-            except (serial.SerialException, OSError) as exc:
+            except _IO_ERRORS as exc:
                 raise self._io_error(exc) from None
             if result != COMM_SUCCESS:
                 reason = comm_reason(result)
@@ -423,7 +424,7 @@ class DynamixelBus:
             port = self._require()
             try:
                 value, result, _ = self._ph.read1ByteTxRx(port, sid, ADDR_HARDWARE_ERROR[0])
-            except (serial.SerialException, OSError) as exc:
+            except _IO_ERRORS as exc:
                 raise self._io_error(exc) from None
             if result != COMM_SUCCESS:
                 reason = comm_reason(result)
@@ -514,7 +515,7 @@ class DynamixelBus:
                 group.addParam(sid, [0])
             try:
                 group.txPacket()
-            except (serial.SerialException, OSError):
+            except _IO_ERRORS:
                 port.is_using = False
             unconfirmed = []
             for sid in self.ids:
@@ -542,7 +543,7 @@ class DynamixelBus:
                 gsw.changeParam(sid, row)
             try:
                 result = gsw.txPacket()
-            except (serial.SerialException, OSError) as exc:
+            except _IO_ERRORS as exc:
                 raise self._io_error(exc) from None
             finally:
                 port.is_using = False
@@ -556,7 +557,7 @@ class DynamixelBus:
             port = self._require()
             try:
                 result = self._gsr.txPacket()
-            except (serial.SerialException, OSError) as exc:
+            except _IO_ERRORS as exc:
                 raise self._io_error(exc) from None
             if result != COMM_SUCCESS:
                 port.is_using = False
@@ -599,7 +600,7 @@ class DynamixelBus:
                         continue
                     raw[k] = rx[9:13]
                     ok[k] = True
-            except (serial.SerialException, OSError) as exc:
+            except _IO_ERRORS as exc:
                 raise self._io_error(exc) from None
             finally:
                 port.is_using = False
@@ -638,7 +639,7 @@ class DynamixelBus:
                 group.addParam(sid)
             try:
                 result = group.txRxPacket()
-            except (serial.SerialException, OSError) as exc:
+            except _IO_ERRORS as exc:
                 raise self._io_error(exc) from None
             finally:
                 port.is_using = False

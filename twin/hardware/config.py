@@ -369,7 +369,8 @@ def _typed(table: dict, schema: dict, where: str, fail) -> dict:
         if want is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, want) or isinstance(value, bool):
-            fail(f"{where}.{key}", f"must be a {want.__name__}, got {value!r}")
+            kind = {int: "an integer", float: "a number", str: "a string"}[want]
+            fail(f"{where}.{key}", f"must be {kind}, got {value!r}")
         if want is float and not math.isfinite(value):
             fail(f"{where}.{key}", "must be a finite number")
         out[key] = value

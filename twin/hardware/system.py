@@ -70,7 +70,8 @@ class HardwareSystem:
     """Drive or mirror a servo arm. See the module docstring for states.
 
     Attributes for viewers and tools: mode, state, fault (message or None),
-    joint_names, goal_ticks (J,), present_ticks (J,), tracking_error_deg (J,)
+    joint_names, goal_ticks (J,), animation_time (clip time of those goals, None when
+    not from a clip), present_ticks (J,), tracking_error_deg (J,)
     (goal − present, servo degrees), measured_pose (Pose of the whole skeleton from
     the present positions, or None), measured_values (J,) (rad or m), cycles,
     cycle_hz (measured), last_cycle_s."""
@@ -132,7 +133,8 @@ class HardwareSystem:
         self._measured_ticks: np.ndarray | None = None
         self._resume_mode = "off"
         self._alerted: list[int] = []
-        self._pending: np.ndarray | None = None
+        self._pending: tuple[np.ndarray, float | None] | None = None
+        self.animation_time: float | None = None  # clip time of the goals last sent
         self._last_send: float | None = None
         self._commands: queue.Queue = queue.Queue()
         self._wake = threading.Event()
@@ -483,24 +485,27 @@ class HardwareSystem:
                     self._wake.clear()
                     self._run_commands()
 
-    def _compute_goals(self, t_send: float, dt: float) -> np.ndarray:
+    def _compute_goals(self, t_send: float, dt: float) -> tuple[np.ndarray, float | None]:
+        """(goals, clip time they were sampled at, or None) for a send at t_send."""
         src = self._source
         if src is None or (src.expires and t_send - src.wall > self.config.watchdog_s):
             if self.state == "running":
                 self.state = "hold"
-            return self.limiter.hold(dt)
+            return self.limiter.hold(dt), None
         if self.state == "hold":
             self.state = "running"
+        at = None
         try:
             if src.clip is not None:
                 self._sampler = sampler_for(src.clip, self._drive_skeleton, self._sampler)
-                pose = self._sampler.sample(src.time_at(t_send))
+                at = src.time_at(t_send)
+                pose = self._sampler.sample(at)
             else:
                 pose = src.pose
             target = self.joint_map.target_ticks(pose)
         except (TwinError, RuntimeError, ValueError, IndexError, KeyError):
-            return self.limiter.hold(dt)  # the clip was being edited: hold this cycle
-        return self.limiter.step(target, dt)
+            return self.limiter.hold(dt), None  # the clip was being edited: hold this cycle
+        return self.limiter.step(target, dt), at
 
     def _dt(self, now: float) -> float:
         if self.rate_hz > 0:
@@ -514,16 +519,17 @@ class HardwareSystem:
         with bus.lock:
             if self.mode != "drive" or self.state not in ("running", "hold"):
                 return  # an emergency stop came first
-            goals = self._pending
-            if goals is None:
-                goals = self._compute_goals(now, self._dt(now))
+            if self._pending is None:
+                self._pending = self._compute_goals(now, self._dt(now))
+            goals, at = self._pending
             try:
                 bus.write_goals(goals)
             except BusError as exc:
-                self._pending = goals  # resend the same goal next cycle
+                # _pending stays: the same goal is sent again next cycle
                 self._comm_failure({bus.servo(exc.servo_id): exc.reason})
                 return
             self.goal_ticks = goals
+            self.animation_time = at
             self._last_send = now
             try:
                 bus.request_positions()

@@ -1,0 +1,157 @@
+"""Joint-map configs: the default file, validation messages, calibration saves."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hwkit import default_toml, omx_skeleton
+
+from twin.errors import ConfigError
+from twin.hardware.config import load_config, parse_config, save_zero_offsets
+
+from twin.hardware.joint_map import JointMap
+
+J0, J1 = "joints[0] (base_yaw)", "joints[1] (shoulder)"
+
+
+def test_default_config_is_the_openmanipulator_x():
+    c = load_config()
+    assert c.name == "OpenMANIPULATOR-X"
+    assert c.baudrate == 1_000_000 and c.protocol == 2.0 and c.rate_hz == 100.0
+    assert c.joint_names == ["base_yaw", "shoulder", "elbow", "wrist", "gripper"]
+    assert c.servo_ids == [11, 12, 13, 14, 15]
+    assert {j.model for j in c.joints} == {"XM430-W350"}
+    assert all(j.model_number == 1020 for j in c.joints)
+    lim = {j.name: (j.min_rad, j.max_rad) for j in c.joints}
+    # the OpenMANIPULATOR-X URDF's limits
+    assert lim["base_yaw"] == pytest.approx((-0.9 * math.pi, 0.9 * math.pi))
+    assert lim["shoulder"] == pytest.approx((-0.57 * math.pi, 0.5 * math.pi))
+    assert lim["elbow"] == pytest.approx((-0.3 * math.pi, 0.44 * math.pi))
+    assert lim["wrist"] == pytest.approx((-0.57 * math.pi, 0.65 * math.pi))
+    g = c.joint("gripper")
+    # finger travel -0.010 .. 0.019 m through the ratio
+    assert g.min_rad / g.ratio == pytest.approx(-0.010)
+    assert g.max_rad / g.ratio == pytest.approx(0.019)
+    # ticks = 2048 + angle × 4096 / 2π, inside the angle limits
+    a = c.arrays
+    assert a.tick_lo[0] == math.ceil(2048 - 0.9 * 2048) and a.tick_hi[0] == math.floor(
+        2048 + 0.9 * 2048
+    )
+    assert np.all(a.tick_lo >= 0) and np.all(a.tick_hi <= 4095)
+
+
+def _mutate(old: str, new: str, count: int = 1) -> str:
+    text = default_toml()
+    assert old in text, old
+    return text.replace(old, new, count)
+
+
+BAD = [
+    # (edit, key named in the message, problem words)
+    (("servo_id = 12", "servo_id = 11"), f"{J1}.servo_id", "duplicate servo id 11"),
+    (('name = "elbow"', 'name = "shoulder"'), "joints[2] (shoulder).name", "listed twice"),
+    (("servo_id = 13", "servo_id = 253"), "servo_id", "must be 0..252"),
+    (('model = "XM430-W350"', 'model = "XM999"'), f"{J0}.model", "unknown servo model"),
+    (("min_deg = -162.0", "min_deg = -200.0"), f"{J0}.min_deg", "outside the servo's range"),
+    (("max_deg = 90.0", "max_deg = -150.0"), f"{J1}.min_deg", "must be below max_deg"),
+    (("zero_offset_ticks = 2048", "zero_offset_ticks = 5000"), "zero_offset_ticks", "range"),
+    (("direction = 1", "direction = 2"), f"{J0}.direction", "must be 1 or -1"),
+    (("baudrate = 1000000", "baudrate = 123"), "bus.baudrate", "not a DYNAMIXEL baud rate"),
+    (("protocol = 2.0", "protocol = 1.0"), "bus.protocol", "only Protocol 2.0"),
+    (("servo_id = 14", 'servo_id = "14"'), "joints[3].servo_id", "must be an integer, got '14'"),
+    (("servo_id = 14", "servo_idd = 14"), "joints[3].servo_idd", "unknown key"),
+    (("max_velocity_deg_s = 180.0", "max_velocity_deg_s = 0.0"), "max_velocity_deg_s", "> 0"),
+    (('on_exit = "torque_off"', 'on_exit = "explode"'), "bus.on_exit", "must be one of"),
+    (("rate_hz = 100.0", "rate_hz = -5"), "bus.rate_hz", "must be in (0, 5000]"),
+    (('name = "OpenMANIPULATOR-X"', 'name = "x"\nport = "/dev/x"'), None, "unknown top-level key"),
+    (("[bus]", "[bus\n"), None, "not valid TOML"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("edit,key,problem", BAD, ids=[b[2] for b in BAD])
+def test_bad_configs_name_file_key_and_problem(tmp_path, edit, key, problem):
+    path = tmp_path / "arm.toml"
+    path.write_text(_mutate(*edit))
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    msg = str(info.value)
+    assert str(path) in msg
+    if key:
+        assert key in msg
+    assert problem in msg
+
+
+def test_missing_and_empty_configs(tmp_path):
+    with pytest.raises(ConfigError, match="no such config file"):
+        load_config(tmp_path / "nope.toml")
+    with pytest.raises(ConfigError, match=r"joints: needs at least one \[\[joints\]\]"):
+        parse_config('[bus]\nport = "/dev/ttyUSB0"\n', tmp_path / "a.toml")
+    with pytest.raises(ConfigError, match=r"joints\[0\].max_velocity_deg_s: is missing"):
+        parse_config(
+            '[[joints]]\nname = "a"\nservo_id = 1\nmodel = "XL430-W250"\n'
+            "min_deg = -10\nmax_deg = 10\n",
+            tmp_path / "a.toml",
+        )
+
+
+def test_config_joints_must_exist_in_the_model(tmp_path):
+    sk = omx_skeleton()
+    path = tmp_path / "arm.toml"
+    path.write_text(_mutate('name = "wrist"', 'name = "wirst"'))
+    with pytest.raises(ConfigError) as info:
+        JointMap(sk, load_config(path))
+    msg = str(info.value)
+    assert str(path) in msg and "joints[3] (wirst).name" in msg
+    assert "the model has no joint 'wirst'" in msg and "base_yaw, shoulder, elbow" in msg
+
+    path.write_text(_mutate('name = "wrist"', 'name = "base"'))
+    with pytest.raises(ConfigError, match="is fixed in the model"):
+        JointMap(sk, load_config(path))
+
+    path.write_text(_mutate('name = "gripper"', 'name = "gripper_mirror"'))
+    with pytest.raises(ConfigError, match="mimics 'gripper' in the model"):
+        JointMap(sk, load_config(path))
+
+    path.write_text(_mutate("ratio_deg_per_m = 3000.0", ""))
+    with pytest.raises(ConfigError, match=r"joints\[4\] \(gripper\).ratio_deg_per_m: is missing"):
+        JointMap(sk, load_config(path))
+
+
+def test_save_zero_offsets_keeps_comments_and_a_backup(tmp_path):
+    path = tmp_path / "arm.toml"
+    original = default_toml()
+    path.write_text(original)
+    config = load_config(path)
+    saved, backup = save_zero_offsets(config, {"shoulder": 2100, "gripper": 1990})
+    assert saved == path and backup == tmp_path / "arm.toml.bak"
+    assert backup.read_text() == original
+    new = load_config(path)
+    assert [j.zero_offset_ticks for j in new.joints] == [2048, 2100, 2048, 2048, 1990]
+    text = path.read_text()
+    # only the two offsets changed; every comment is still there
+    changed = [
+        (a, b) for a, b in zip(original.splitlines(), text.splitlines(), strict=True) if a != b
+    ]
+    assert len(changed) == 2 and all("zero_offset_ticks" in a for a, _ in changed)
+    assert "# ticks at the rest pose" in text
+
+
+def test_save_zero_offsets_refuses_offsets_that_break_the_limits(tmp_path):
+    path = tmp_path / "arm.toml"
+    path.write_text(default_toml())
+    config = load_config(path)
+    with pytest.raises(ConfigError, match="outside the servo's range"):
+        save_zero_offsets(config, {"base_yaw": 400})  # ±162° no longer fits in 0..4095
+    assert path.read_text() == default_toml()
+    assert not (tmp_path / "arm.toml.bak").exists()
+
+
+def test_save_zero_offsets_adds_a_missing_offset_line(tmp_path):
+    path = tmp_path / "arm.toml"
+    path.write_text(_mutate("zero_offset_ticks = 2048           # ticks at the rest pose\n", ""))
+    config = load_config(path)
+    assert config.joint("base_yaw").zero_offset_ticks == 2048  # the default
+    save_zero_offsets(config, {"base_yaw": 2000})
+    assert load_config(path).joint("base_yaw").zero_offset_ticks == 2000

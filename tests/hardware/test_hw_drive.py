@@ -1,0 +1,220 @@
+"""HardwareSystem end to end: real dynamixel-sdk over a pty to the simulated servos."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from hwkit import CycleLog, omx_skeleton, wait_until, with_joints
+
+from twin.animation.clip import sampler_for
+from twin.animation.clipfile import load_clip
+from twin.animation.player import AnimationPlayer, AnimationSystem
+from twin.ecs import Rig, World
+from twin.hardware.config import load_config
+from twin.hardware.joint_map import JointMap
+from twin.hardware.sim import SimBusServer, make_bus
+from twin.hardware.system import HardwareSystem
+
+IDS = [11, 12, 13, 14, 15]
+
+
+@pytest.fixture
+def sim():
+    with SimBusServer(make_bus(IDS)) as server:
+        yield server
+
+
+def _system(sim, config=None, rate=200.0, **kw):
+    config = config or load_config()
+    return HardwareSystem(config, omx_skeleton(), port=sim.device, rate_hz=rate, latency_ms=8, **kw)
+
+
+def test_drive_puts_the_clips_angles_on_the_servos(sim):
+    """Goals match the default clip's joint angles at the times they were sampled for.
+
+    Acceleration is unlimited here, and the wave is slower than the velocity limit, so
+    after the first ramp the only difference is rounding to whole ticks."""
+    config = with_joints(load_config(), max_acceleration=0.0)
+    clip = load_clip()
+    hw = _system(sim, config)
+    log = CycleLog()
+    hw.on_cycle = log
+    with hw:
+        hw.start()
+        for sid in IDS:
+            assert sim.bus.get(sid, "Return Delay Time") == 250
+        hw.play(clip, playhead=1.0)
+        hw.set_mode("drive")
+        assert [sim.bus.get(s, "Return Delay Time") for s in IDS] == [0] * 5
+        assert all(sim.bus.servo(s).torque_enabled for s in IDS)
+        assert wait_until(lambda: len(log.goals) >= 120)
+        goals, times, states = log.arrays()
+        last_sent = hw.goal_ticks.copy()
+        servo_goals = [sim.bus.get(s, "Goal Position") for s in IDS]
+    assert set(states) == {"running"} and hw.fault is None
+    jm = JointMap(omx_skeleton(), config)
+    sampler = sampler_for(clip, omx_skeleton(), None)
+    t = np.array([x for x in times])
+    expected = jm.target_ticks(sampler.sample_many(t))
+    err = np.abs(goals - expected)
+    steps = np.abs(np.diff(goals, axis=0))
+    bound = hw.limiter.max_step_ticks(1 / 200)
+    assert np.all(steps <= bound)
+    # each joint first ramps from rest at the velocity limit, then follows: rounding only
+    for j in range(5):
+        caught = int(np.argmax(err[:, j] <= 0.5 + 1e-9))
+        assert err[caught, j] <= 0.5 + 1e-9, f"joint {j} never caught up"
+        assert err[caught:, j].max() <= 0.5 + 1e-9, (j, err[caught:, j].max())
+        # before that the difference is the velocity limit's: full-speed steps
+        assert np.all(steps[: max(caught - 1, 0), j] >= bound[j] - 1), j
+        assert caught <= 60
+    # the clip advanced by clock time: 120+ cycles at 200 Hz cover ≥ 0.6 s of clip time
+    assert t[-1] - t[0] == pytest.approx((len(t) - 1) / 200.0, abs=0.05)
+    # what was sent last is what the servos hold (they moved on, the sim read it back)
+    assert len(servo_goals) == 5 and np.all(np.abs(np.array(servo_goals) - last_sent) <= 15)
+    # torque off on exit (config on_exit = torque_off)
+    assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+
+
+def test_drive_through_the_ecs_samples_by_clock_not_frame_rate(sim):
+    clip = load_clip()
+    sk = omx_skeleton()
+    world = World()
+    arm = world.create_entity("arm")
+    world.add(arm, Rig(sk))
+    world.add(arm, AnimationPlayer(clip, loop="repeat"))
+    world.add_system(AnimationSystem())
+    # no skeleton given: the system takes the rig's from the world
+    hw = HardwareSystem(load_config(), port=sim.device, rate_hz=100.0, latency_ms=8)
+    world.add_system(hw)
+    with hw:
+        hw.start()
+        world.update(0.0)  # binds the rig, publishes the player
+        hw.set_mode("drive")
+        c0 = hw.cycles
+        t0 = time.perf_counter()
+        frames = 0
+        while time.perf_counter() - t0 < 0.6:  # a slow "renderer": 10 frames a second
+            time.sleep(0.1)
+            world.update(0.1)
+            frames += 1
+        cycles = hw.cycles - c0
+        elapsed = time.perf_counter() - t0
+        err = hw.tracking_error_deg.copy()
+        measured = hw.measured_pose
+    assert hw.skeleton is sk and frames <= 7
+    assert cycles == pytest.approx(100 * elapsed, rel=0.25)  # bus rate ≠ frame rate
+    assert np.all(np.isfinite(err)) and np.abs(err).max() < 10.0
+    assert measured is not None and measured.rotations.shape == (7, 4)
+
+
+def test_first_move_ramps_from_the_present_position(sim):
+    sim.bus.set_position(11, 2600)  # someone left the base turned by 48°
+    hw = _system(sim, rate=200.0)
+    log = CycleLog()
+    hw.on_cycle = log
+    with hw:
+        hw.start()
+        hw.play(load_clip(), playhead=0.0, speed=0.0)  # the clip holds rest (base at 2048)
+        hw.set_mode("drive")
+        assert wait_until(lambda: len(log.goals) >= 30)
+        goals, _, _ = log.arrays()
+    base = goals[:, 0]
+    step = hw.limiter.max_step_ticks(1 / 200)[0]
+    assert 2600 - base[0] <= step  # the first goal is next to where the servo was
+    assert np.all(np.diff(base) <= 0) and np.all(np.abs(np.diff(base)) <= step)
+    assert base[-1] < 2600 - 100  # and it is on its way
+
+
+def test_watchdog_holds_when_no_fresh_pose(sim):
+    sk = omx_skeleton()
+    world = World()
+    arm = world.create_entity("arm")
+    world.add(arm, Rig(sk))
+    world.add(arm, AnimationPlayer(load_clip(), playhead=1.0))
+    config = load_config().replace(watchdog_s=0.1)
+    hw = HardwareSystem(config, port=sim.device, rate_hz=200.0, latency_ms=8)
+    world.add_system(AnimationSystem())
+    world.add_system(hw)
+    with hw:
+        hw.start()
+        world.update(0.0)
+        hw.set_mode("drive")
+        for _ in range(10):
+            time.sleep(0.02)
+            world.update(0.02)
+        assert hw.state == "running"
+        # the render loop stalls: no update() for longer than the watchdog
+        assert wait_until(lambda: hw.state == "hold", timeout=1.0)
+        time.sleep(0.15)  # braked to a stop by now
+        a = hw.goal_ticks.copy()
+        time.sleep(0.05)
+        b = hw.goal_ticks.copy()
+        assert np.array_equal(a, b)
+        world.update(0.02)
+        assert wait_until(lambda: hw.state == "running", timeout=1.0)
+
+
+def test_emergency_stop_turns_torque_off_within_one_loop_period(sim):
+    hw = _system(sim, rate=100.0)
+    with hw:
+        hw.start()
+        hw.play(load_clip())
+        hw.set_mode("drive")
+        time.sleep(0.1)
+        assert all(sim.bus.servo(s).torque_enabled for s in IDS)
+        t0 = time.perf_counter()
+        unconfirmed = hw.emergency_stop()
+        elapsed = time.perf_counter() - t0
+        assert unconfirmed == []
+        assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+        assert elapsed < 1 / 100, f"emergency stop took {elapsed * 1000:.1f} ms"
+        assert hw.state == "estop" and hw.mode == "off"
+        assert "emergency stop: torque off on every servo" in hw.fault
+        n = sim.bus.counts["packets"]
+        time.sleep(0.05)
+        assert sim.bus.counts["packets"] == n  # nothing streams after the stop
+        hw.recover()
+        assert hw.state == "idle"
+
+
+def test_on_exit_hold_keeps_torque(sim):
+    hw = _system(sim, load_config().replace(on_exit="hold"))
+    with hw:
+        hw.start("off")
+        hw.play(load_clip())
+        hw.set_mode("drive")
+        time.sleep(0.05)
+    assert all(sim.bus.servo(s).torque_enabled for s in IDS)
+
+
+def test_mirror_poses_the_rig_from_the_servos(sim):
+    sk = omx_skeleton()
+    world = World()
+    arm = world.create_entity("arm")
+    world.add(arm, Rig(sk))
+    hw = HardwareSystem(load_config(), port=sim.device, rate_hz=200.0, latency_ms=8)
+    world.add_system(hw)
+    ticks = {11: 2048 + 512, 12: 2048 - 256, 13: 2048 + 341, 14: 2048, 15: 2048 + 170}
+    for sid, t in ticks.items():
+        sim.bus.set_position(sid, t)
+    with hw:
+        hw.start()
+        world.update(0.0)
+        hw.set_mode("mirror")
+        assert not any(sim.bus.servo(s).torque_enabled for s in IDS)  # movable by hand
+        assert wait_until(lambda: hw.cycles > 3)
+        world.update(0.01)
+        values = sk.joint_values(world.get(arm, Rig).pose)
+        np.testing.assert_allclose(np.degrees(values[1:5]), [45.0, -22.5, 341 * 360 / 4096, 0.0])
+        slide = 170 * 360 / 4096 / 3000.0
+        np.testing.assert_allclose(values[5:7], [slide, -slide])  # the mimic finger follows
+        # a hand turns the base: the rig follows
+        sim.bus.move_by_hand(11, -1024)
+        assert wait_until(lambda: hw.present_ticks[0] == 2048 - 512)
+        world.update(0.01)
+        pose = world.get(arm, Rig).pose
+        np.testing.assert_allclose(np.degrees(sk.joint_values(pose)[1]), -45.0)
+        assert hw.state == "running" and hw.mode == "mirror"
