@@ -43,6 +43,14 @@ def register(sub) -> None:
         help="initial Return Delay Time, 2 µs units (default: factory 250 = 500 µs)",
     )
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument(
+        "--drop-rate", type=float, default=0.0, metavar="P",
+        help="lose each instruction packet with probability P (fault injection)",
+    )  # fmt: skip
+    p.add_argument(
+        "--corrupt-rate", type=float, default=0.0, metavar="P",
+        help="damage the CRC of each reply with probability P (fault injection)",
+    )  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the fault-injection randomness")
     p.set_defaults(func=run)
 
@@ -78,6 +86,11 @@ def run(args) -> int:
             ids, args.model or DEFAULT_MODEL, baudrate=args.baud or DEFAULT_BAUDRATE, **kwargs
         )
     baud = bus.baudrate
+    for name, rate in (("--drop-rate", args.drop_rate), ("--corrupt-rate", args.corrupt_rate)):
+        if not 0.0 <= rate <= 1.0:
+            raise ConfigError(f"{name} {rate}: expected a probability in 0..1")
+    bus.drop_requests(rate=args.drop_rate)
+    bus.corrupt_replies(rate=args.corrupt_rate)
     timing = not args.no_timing
 
     def ready(device: str) -> None:
