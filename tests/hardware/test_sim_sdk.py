@@ -117,8 +117,9 @@ def test_sync_write_goals_then_motion_at_profile_velocity(sim_server, sim_port, 
             assert pos == 2048
             continue
         travelled = abs(pos - 2048)
-        # the move started between t0 and t1 and was sampled between t2 and t3
-        assert v * (t2 - t1) - 1 <= travelled <= v * (t3 - t0) + 1, (i, pos)
+        # the move started after t0 (the server thread may see the packet up to ~20 ms
+        # after t1) and was sampled between t2 and t3
+        assert v * (t2 - t1 - 0.02) - 1 <= travelled <= v * (t3 - t0) + 1, (i, pos)
     assert sim_server.bus.servo(11).get("Moving") == 1
     time.sleep(0.5)
     assert read.txRxPacket() == COMM_SUCCESS

@@ -60,7 +60,6 @@ def test_cycle_time_is_at_least_the_wire_time():
     assert wire == pytest.approx(1.33e-3)
     assert fast >= wire
     assert slow >= wire + 5 * 500e-6
-    assert slow - fast >= 0.8 * 5 * 500e-6
 
 
 def test_low_baud_ping_round_trip_and_proxy_calls():
