@@ -16,6 +16,7 @@ from twin.errors import TwinError
 COMMAND_MODULES: tuple[str, ...] = (
     "twin.animation.commands",
     "twin.bench.command",
+    "twin.hardware.commands",
     "twin.hardware.sim.command",
     "twin.render.commands",
 )

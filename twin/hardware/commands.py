@@ -1,0 +1,431 @@
+"""`twin scan | drive | mirror | record | calibrate`: the arm from the command line.
+
+Every verb takes --config FILE (default: the OpenMANIPULATOR-X joint map), --port
+DEVICE or --sim (a simulated servo bus for the config, in its own process, with
+timing true to the baud rate), and --baud N. Ctrl-C is an emergency stop: torque
+off on every servo, exit status 130.
+
+Other commands (twin view) reuse add_bus_arguments() and serial_port()."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import HardwareError, TwinError
+from twin.hardware.config import ArmConfig, default_config_path, load_config, save_zero_offsets
+
+
+def add_bus_arguments(p: argparse.ArgumentParser) -> None:
+    """--config, --port / --sim, --baud."""
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help=f"arm joint map, TOML (default: {default_config_path().name}, the OpenMANIPULATOR-X)",
+    )
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--port", metavar="DEVICE", help="serial device of the servo bus (default: the config's)"
+    )
+    where.add_argument(
+        "--sim",
+        action="store_true",
+        help="use a simulated servo bus for the config (no arm needed)",
+    )
+    p.add_argument("--baud", type=int, metavar="N", help="baud rate (default: the config's)")
+
+
+@contextlib.contextmanager
+def serial_port(args, config: ArmConfig) -> Iterator[tuple[str, int]]:
+    """(device, baud rate) for args: the given port, the config's, or a started simulator."""
+    baud = args.baud or config.baudrate
+    if not getattr(args, "sim", False):
+        yield (args.port or config.port), baud
+        return
+    from twin.hardware.sim import SimBusProcess
+
+    models = {j.servo_id: j.model for j in config.joints}
+    sim = SimBusProcess(config.servo_ids, models=models, baudrate=baud, true_timing=True)
+    sim.start()
+    try:
+        print(f"simulated servo bus on {sim.device} ({len(models)} servos)", file=sys.stderr)
+        yield sim.device, baud
+    finally:
+        sim.close()
+
+
+def _skeleton():
+    from twin.assets import load_model
+
+    return load_model().skeleton
+
+
+def _emergency(hw, bus=None) -> int:
+    """Ctrl-C: torque off on every servo; report; exit status 130."""
+    if hw is not None:
+        unconfirmed = hw.emergency_stop()
+        ids = hw.config.servo_ids
+        servo = hw.bus.servo
+    else:
+        try:
+            unconfirmed = bus.torque_off_all()
+        except TwinError:
+            unconfirmed = list(bus.ids)
+        ids, servo = bus.ids, bus.servo
+    print(f"\nemergency stop: torque off on servos {', '.join(map(str, ids))}", file=sys.stderr)
+    if unconfirmed:
+        print(
+            "warning: not confirmed by " + ", ".join(servo(s) for s in unconfirmed),
+            file=sys.stderr,
+        )
+    return 130
+
+
+def _fmt_values(names, types, values) -> str:
+    parts = []
+    for name, kind, v in zip(names, types, values, strict=True):
+        if kind == "prismatic":
+            parts.append(f"{name} {v * 1000:+7.2f} mm")
+        else:
+            parts.append(f"{name} {np.degrees(v):+7.2f}°")
+    return "  ".join(parts)
+
+
+# ---------------------------------------------------------------------- registration
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "scan",
+        help="list the servos that answer on a port",
+        description="Ping the servos on the bus (a broadcast ping, then each one) and list "
+        "id, model name and number, firmware, and the joint the config maps to each.",
+    )
+    add_bus_arguments(p)
+    p.add_argument("--ids", help="ids to ping one by one, e.g. 1-20,100 (default: broadcast)")
+    p.set_defaults(func=run_scan)
+
+    p = sub.add_parser(
+        "drive",
+        help="stream a clip to the arm",
+        description="Play a clip and stream its joint angles to the servos at a fixed rate "
+        "(one sync write of goals and one sync read of present positions per cycle), "
+        "limited to the config's joint limits, velocities and accelerations. Loops until "
+        "Ctrl-C (an emergency stop: torque off) or --duration.",
+    )
+    add_bus_arguments(p)
+    p.add_argument("--clip", type=Path, metavar="FILE", help="clip JSON (default: wave.json)")
+    p.add_argument(
+        "--rate", type=float, metavar="HZ", help="bus cycles per second (0 = as fast as possible)"
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.set_defaults(func=run_drive)
+
+    p = sub.add_parser(
+        "mirror",
+        help="show the arm's joint angles as you move it by hand",
+        description="Torque off; read the servos' present positions at the bus rate, pose "
+        "the rig from them and print the joint angles.",
+    )
+    add_bus_arguments(p)
+    p.add_argument("--rate", type=float, metavar="HZ", help="bus cycles per second")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.set_defaults(func=run_mirror)
+
+    p = sub.add_parser(
+        "record",
+        help="record a clip by moving the arm by hand",
+        description="Torque off; move the arm by hand. Each Enter captures the present pose "
+        "as a keyframe (--spacing seconds apart); q (or the end of input) saves the clip.",
+    )
+    add_bus_arguments(p)
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="clip JSON to write")
+    p.add_argument(
+        "--spacing", type=float, default=1.0, metavar="S", help="seconds between keyframes"
+    )
+    p.add_argument("--name", help="clip name (default: the file name)")
+    p.set_defaults(func=run_record)
+
+    p = sub.add_parser(
+        "calibrate",
+        help="store the arm's present pose as its zero (rest) pose in the config",
+        description="Put the arm in the model's rest pose, then this writes each servo's "
+        "present position as the joint's zero_offset_ticks into the config file (only "
+        "those lines change; the old file is kept as <file>.bak).",
+    )
+    add_bus_arguments(p)
+    p.add_argument("--yes", action="store_true", help="do not wait for Enter")
+    p.set_defaults(func=run_calibrate)
+
+
+# ---------------------------------------------------------------------- verbs
+
+
+def _parse_ids(text: str) -> list[int]:
+    ids: set[int] = set()
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                a, b = part.split("-", 1)
+                ids.update(range(int(a), int(b) + 1))
+            elif part.strip():
+                ids.add(int(part))
+    except ValueError:
+        raise HardwareError(f"--ids {text!r}: use numbers and ranges like 1-20,100") from None
+    bad = [i for i in ids if not 0 <= i <= 252]
+    if bad:
+        raise HardwareError(f"--ids: servo ids are 0..252, got {bad[0]}")
+    return sorted(ids)
+
+
+def run_scan(args) -> int:
+    from twin.hardware.bus import DynamixelBus
+
+    config = load_config(args.config)
+    ids = _parse_ids(args.ids) if args.ids else None
+    with serial_port(args, config) as (device, baud):
+        bus = DynamixelBus(
+            device,
+            baud,
+            config.servo_ids,
+            names=config.joint_names,
+            latency_ms=config.latency_timer_ms,
+        )
+        with bus:
+            try:
+                found = bus.scan(ids)
+            except KeyboardInterrupt:
+                return _emergency(None, bus)
+        if not found:
+            raise HardwareError(
+                f"{bus.where()}: no servo answers. Check the power supply, the cable and the "
+                "baud rate (--baud)."
+            )
+        joints = {j.servo_id: j for j in config.joints}
+        print(f"{bus.where()}: {len(found)} servo{'s' if len(found) != 1 else ''}")
+        print(f"{'id':>4}  {'model':<12} {'number':>6}  {'firmware':>8}  joint")
+        for s in found:
+            j = joints.get(s.servo_id)
+            note = j.name if j else "-"
+            if j and j.model_number != s.model_number:
+                note += f" (config says {j.model})"
+            print(
+                f"{s.servo_id:>4}  {s.model_name:<12} {s.model_number:>6}  {s.firmware:>8}  {note}"
+            )
+        missing = [j for sid, j in joints.items() if sid not in {s.servo_id for s in found}]
+        if missing and ids is None:
+            print(
+                "missing: " + ", ".join(f"{j.servo_id} ({j.name})" for j in missing),
+                file=sys.stderr,
+            )
+    return 0
+
+
+def _world_with_rig(skeleton, clip=None):
+    from twin.animation.player import AnimationPlayer, AnimationSystem
+    from twin.ecs import Rig, World
+
+    world = World()
+    arm = world.create_entity("arm")
+    world.add(arm, Rig(skeleton))
+    if clip is not None:
+        world.add(arm, AnimationPlayer(clip, loop="repeat"))
+        world.add_system(AnimationSystem())
+    return world, arm
+
+
+def _system(config, device, baud, rate=None, skeleton=None):
+    from twin.hardware.system import HardwareSystem
+
+    return HardwareSystem(config, skeleton, port=device, baudrate=baud, rate_hz=rate)
+
+
+def run_drive(args) -> int:
+    from twin.animation.clip import sampler_for
+    from twin.animation.clipfile import load_clip
+
+    config = load_config(args.config)
+    clip = load_clip(args.clip)
+    skeleton = _skeleton()
+    sampler_for(clip, skeleton, None)  # a clip for other joints fails here, clearly
+    if args.rate is not None and args.rate < 0:
+        raise HardwareError("--rate must be ≥ 0 (0 = as fast as possible)")
+    world, _ = _world_with_rig(skeleton, clip)
+    with serial_port(args, config) as (device, baud):
+        hw = _system(config, device, baud, args.rate)
+        world.add_system(hw)
+        try:
+            hw.start()
+            world.update(0.0)
+            hw.set_mode("drive")
+            rate = "as fast as possible" if hw.rate_hz == 0 else f"{hw.rate_hz:g} Hz"
+            print(f"driving {clip.name!r} on {hw.bus.where()} at {rate}; Ctrl-C stops", flush=True)
+            status = _loop(args, hw, world, _drive_status)
+        except KeyboardInterrupt:
+            return _emergency(hw)
+        finally:
+            hw.stop()
+        print(
+            f"done: {hw.cycles} cycles ({hw.cycle_hz:.1f} Hz); torque "
+            + ("off" if config.on_exit == "torque_off" else "holding"),
+            flush=True,
+        )
+    return status
+
+
+def _drive_status(hw) -> str:
+    err = np.abs(hw.tracking_error_deg)
+    worst = int(np.nanargmax(err)) if np.any(np.isfinite(err)) else 0
+    return (
+        f"{hw.cycles:7d} cycles  {hw.cycle_hz:7.1f} Hz  state {hw.state:<7} "
+        f"max tracking error {err[worst]:.2f}° ({hw.joint_names[worst]})"
+    )
+
+
+def _mirror_status(hw) -> str:
+    values = hw.measured_values
+    if values is None:
+        return "no reading yet"
+    return _fmt_values(hw.joint_names, hw.joint_map.types, values)
+
+
+def _loop(args, hw, world, status) -> int:
+    """Frames at ~30 Hz (the bus thread runs at its own rate); a status line twice a second."""
+    t0 = last = time.perf_counter()
+    shown = t0
+    while True:
+        time.sleep(1 / 30)
+        now = time.perf_counter()
+        world.update(now - last)
+        last = now
+        if hw.state in ("fault", "hardware_error", "estop"):
+            print(f"stopped: {hw.fault}", file=sys.stderr, flush=True)
+            return 1
+        if now - shown >= 0.5:
+            shown = now
+            print(f"{now - t0:6.1f} s  {status(hw)}", flush=True)
+        if args.duration is not None and now - t0 >= args.duration:
+            return 0
+
+
+def run_mirror(args) -> int:
+    config = load_config(args.config)
+    skeleton = _skeleton()
+    world, _ = _world_with_rig(skeleton)
+    with serial_port(args, config) as (device, baud):
+        hw = _system(config, device, baud, args.rate)
+        world.add_system(hw)
+        try:
+            hw.start()
+            world.update(0.0)
+            hw.set_mode("mirror")
+            print(f"mirroring {hw.bus.where()} (torque off: move the arm by hand)", flush=True)
+            status = _loop(args, hw, world, _mirror_status)
+            print(_mirror_status(hw), flush=True)
+        except KeyboardInterrupt:
+            return _emergency(hw)
+        finally:
+            hw.stop()
+    return status
+
+
+def run_record(args) -> int:
+    from twin.animation.clip import Clip, Track
+    from twin.animation.clipfile import save_clip
+
+    if args.spacing <= 0:
+        raise HardwareError("--spacing must be > 0 seconds")
+    config = load_config(args.config)
+    skeleton = _skeleton()
+    with serial_port(args, config) as (device, baud):
+        hw = _system(config, device, baud, skeleton=skeleton)
+        keys: list[np.ndarray] = []
+        try:
+            hw.start()
+            hw.set_mode("mirror")
+            print(
+                "torque off: move the arm by hand. Enter captures a keyframe; q then Enter "
+                "(or end of input) saves the clip.",
+                file=sys.stderr,
+                flush=True,
+            )
+            while True:
+                line = sys.stdin.readline()
+                if not line or line.strip().lower() in ("q", "quit"):
+                    break
+                seen = hw.cycles
+                deadline = time.monotonic() + 2.0
+                while hw.cycles < seen + 2 and hw.state == "running":
+                    if time.monotonic() > deadline:
+                        raise HardwareError(f"{hw.bus.where()}: no fresh reading from the servos")
+                    time.sleep(0.001)
+                if hw.state != "running":
+                    raise HardwareError(hw.fault or f"bus state {hw.state}")
+                values = hw.measured_values
+                keys.append(values)
+                t = (len(keys) - 1) * args.spacing
+                print(
+                    f"keyframe {len(keys)} at {t:g} s: "
+                    + _fmt_values(hw.joint_names, hw.joint_map.types, values),
+                    flush=True,
+                )
+        except KeyboardInterrupt:
+            return _emergency(hw)
+        finally:
+            hw.stop()
+    if not keys:
+        raise HardwareError("no keyframes captured (press Enter to capture one); nothing saved")
+    values = np.array(keys)
+    times = np.arange(len(keys)) * args.spacing
+    tracks = {}
+    for k, (name, kind) in enumerate(zip(hw.joint_names, hw.joint_map.types, strict=True)):
+        tracks[name] = Track(
+            times, values=values[:, k], value_kind="position" if kind == "prismatic" else "angle"
+        )
+    clip = Clip(args.name or args.out.stem, tracks, "slerp")
+    path = save_clip(clip, args.out)
+    print(f"saved {len(keys)} keyframes ({times[-1]:g} s) to {path}", flush=True)
+    return 0
+
+
+def run_calibrate(args) -> int:
+    from twin.hardware.bus import DynamixelBus
+
+    config = load_config(args.config)
+    if config.path is None:
+        raise HardwareError("calibrate needs a config file to write")
+    with serial_port(args, config) as (device, baud):
+        bus = DynamixelBus(
+            device, baud, config.servo_ids, config.joint_names, config.latency_timer_ms
+        )
+        with bus:
+            try:
+                bus.check_servos([j.model_number for j in config.joints])
+                if not args.yes:
+                    print(
+                        "Put the arm in the model's rest pose (every joint at 0), then press "
+                        "Enter.",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                    if not sys.stdin.readline():
+                        raise HardwareError("calibration cancelled (no Enter); nothing written")
+                present = bus.read_positions_strict()
+            except KeyboardInterrupt:
+                return _emergency(None, bus)
+    offsets = {j.name: int(t) for j, t in zip(config.joints, present, strict=True)}
+    path, backup = save_zero_offsets(config, offsets)
+    for j in config.joints:
+        old, new = j.zero_offset_ticks, offsets[j.name]
+        change = f"{new - old:+d} ticks ({(new - old) * 360 / j.ticks_per_rev:+.2f}°)"
+        print(f"{j.name:<12} id {j.servo_id:>3}: zero {old:>4} -> {new:>4}  {change}")
+    print(f"wrote {path}" + (f" (old file kept as {backup})" if backup else ""), flush=True)
+    return 0
