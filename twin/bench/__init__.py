@@ -10,7 +10,7 @@ import statistics
 import time
 from collections.abc import Callable
 
-BENCHMARK_MODULES: tuple[str, ...] = ("twin.bench.anim", "twin.bench.hw")
+BENCHMARK_MODULES: tuple[str, ...] = ("twin.bench.anim", "twin.bench.assets", "twin.bench.hw")
 
 
 def median_us(fn: Callable[[], object], repeat: int = 50, warmup: int = 3) -> float:

@@ -1,0 +1,781 @@
+"""Import any rigged model libassimp reads (glTF 2.0, COLLADA, FBX, ...) as a Model.
+
+libassimp does the parsing; this module reads its aiScene straight from memory
+through the corrected ctypes layout (:mod:`twin.assets.assimp_fix`), whole arrays
+at a time with numpy, instead of pyassimp's per-element conversion.
+
+Rules (each applied fallback is noted in ``Model.warnings``):
+
+* Joints are the nodes that bones name, every node below them, in depth-first
+  order (parents first). A root joint's rest transform includes the transforms
+  of the nodes above it, so joint world matrices are in model space.
+* Node extras / metadata ``joint_type``, ``axis``, ``mimic`` and ``limits`` fill
+  the skeleton's joint types, axes and mimic map (joints without them: fixed).
+* A model without bones imports as a rigid model: one fixed joint, named after
+  the file, with every mesh baked into model space.
+* A mesh without bones, and vertices of a skinned mesh that no bone weights,
+  follow the joint of the mesh's node (itself or its nearest joint ancestor;
+  the first root joint when the node is outside the skeleton), weight 1: a
+  mesh without bones rigidly, where its node puts it at rest; unweighted
+  vertices of a skinned mesh where the mesh's bind pose puts them.
+* Weights: at most 4 per vertex, the 4 largest, renormalised to sum 1.
+* Inverse bind matrices come from the first mesh a bone appears in; other meshes'
+  vertices are brought into that bind space. Joints no bone names bind at rest.
+* Animation channels become one Track per joint; channels with different key
+  times are resampled at the union of their times (with their own interpolation,
+  so samples at every file key equal the key). assimp's Step becomes 'step',
+  Linear/Spherical 'slerp' (translations lerp). Times are ticks / ticks per second
+  (25 when the file gives none).
+* Errors a file can cause raise ModelError naming the file and the problem:
+  missing/unreadable/unsupported file, NaN or infinite data, more than
+  MAX_JOINTS joints, bad joint extras, transforms that are not TRS."""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from twin.animation.clip import Clip, ClipError, Track
+from twin.animation.skeleton import Skeleton, SkeletonError
+from twin.assets.assimp_lib import Assimp, assimp
+from twin.assets.model import MAX_INFLUENCES, MAX_JOINTS, Material, Model, SkinnedMesh
+from twin.errors import ModelError
+from twin.math import DecomposeError, compose, decompose, quat_normalize, slerp
+
+# aiProcess flags (postprocess.h)
+TRIANGULATE = 0x8
+GEN_SMOOTH_NORMALS = 0x40
+VALIDATE_DATA_STRUCTURE = 0x400
+SORT_BY_PTYPE = 0x8000
+JOIN_IDENTICAL_VERTICES = 0x2
+IMPORT_FLAGS = (
+    TRIANGULATE
+    | JOIN_IDENTICAL_VERTICES
+    | GEN_SMOOTH_NORMALS
+    | VALIDATE_DATA_STRUCTURE
+    | SORT_BY_PTYPE
+)
+
+AI_SCENE_FLAGS_INCOMPLETE = 0x1
+AI_PRIMITIVE_TRIANGLE = 0x4
+STEP, LINEAR, SPHERICAL, CUBIC = 0, 1, 2, 3
+DEFAULT_TICKS_PER_SECOND = 25.0
+
+_FACE = np.dtype(
+    {"names": ["n", "p"], "formats": ["<u4", "<u8"], "offsets": [0, 8], "itemsize": 16}
+)
+_WEIGHT = np.dtype([("v", "<u4"), ("w", "<f4")])
+_VKEY = np.dtype(
+    {
+        "names": ["t", "v", "i"],
+        "formats": ["<f8", ("<f4", 3), "<i4"],
+        "offsets": [0, 8, 20],
+        "itemsize": 24,
+    }
+)
+_QKEY = np.dtype(
+    {
+        "names": ["t", "v", "i"],
+        "formats": ["<f8", ("<f4", 4), "<i4"],
+        "offsets": [0, 8, 24],
+        "itemsize": 32,
+    }
+)
+
+
+def default_model_path() -> Path:
+    """The bundled OpenMANIPULATOR-X model (models/openmanipulator_x.gltf)."""
+    return Path(__file__).resolve().parents[2] / "models" / "openmanipulator_x.gltf"
+
+
+def load_model(path=None, *, name: str | None = None) -> Model:
+    """Import the model file at path (None: the bundled arm). See the module notes."""
+    path = default_model_path() if path is None else Path(path)
+    if not path.exists():
+        hint = (
+            " (the bundled model: run `python tools/make_arm.py`)"
+            if path == default_model_path()
+            else ""
+        )
+        raise ModelError(f"{path}: no such model file{hint}")
+    if path.is_dir():
+        raise ModelError(f"{path}: is a folder, not a model file")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1)
+    except OSError as exc:
+        raise ModelError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if not head:
+        raise ModelError(f"{path}: the file is empty")
+    lib = assimp()
+    scene_ptr = lib.import_file(str(path), IMPORT_FLAGS)
+    if not scene_ptr:
+        reason = lib.last_error() or "unknown error"
+        raise ModelError(f"{path}: cannot import this file: {reason}")
+    try:
+        scene = scene_ptr.contents
+        if scene.mFlags & AI_SCENE_FLAGS_INCOMPLETE and not scene.mNumMeshes:
+            raise ModelError(f"{path}: the file holds no meshes (an incomplete scene)")
+        return _Converter(lib, scene, path, name).model()
+    finally:
+        lib.release(scene_ptr)
+
+
+# raw readers ---------------------------------------------------------------
+
+
+def _addr(ptr) -> int:
+    return ctypes.cast(ptr, ctypes.c_void_p).value or 0
+
+
+def _text(s) -> str:
+    return bytes(s.data[: s.length]).decode("utf-8", "replace")
+
+
+def _matrix(m) -> np.ndarray:
+    return (
+        np.frombuffer(ctypes.string_at(ctypes.addressof(m), 64), np.float32)
+        .reshape(4, 4)
+        .astype(float)
+    )
+
+
+def _array(ptr, dtype, count: int) -> np.ndarray:
+    addr = _addr(ptr)
+    if not addr or count <= 0:
+        return np.zeros(0, dtype)
+    dtype = np.dtype(dtype)
+    return np.frombuffer(ctypes.string_at(addr, dtype.itemsize * count), dtype).copy()
+
+
+def _triangle_indices(ptrs: np.ndarray) -> np.ndarray:
+    """(M, 3) uint32 from M pointers to 3 indices each (aiFace.mIndices).
+
+    libassimp allocates each face's indices separately, mostly a few bytes apart.
+    Runs of faces whose pointers ascend by at most one page (4096 bytes) are read
+    as one block: every byte between two such allocations lies on the page of one
+    of them, so the read stays inside mapped memory. Other faces are read alone."""
+    if not len(ptrs):
+        return np.zeros((0, 3), np.uint32)
+    p = ptrs.astype(np.int64)
+    step = np.diff(p)
+    breaks = np.flatnonzero((step <= 0) | (step > 4096)) + 1
+    out = np.empty((len(p), 3), np.uint32)
+    lanes = np.arange(12)
+    for lo, hi in zip(
+        np.concatenate([[0], breaks]), np.concatenate([breaks, [len(p)]]), strict=True
+    ):
+        base = int(p[lo])
+        block = np.frombuffer(ctypes.string_at(base, int(p[hi - 1]) - base + 12), np.uint8)
+        picked = block[(p[lo:hi] - base)[:, None] + lanes]
+        out[lo:hi] = picked.reshape(-1).view("<u4").reshape(-1, 3)
+    return out
+
+
+def _metadata(ptr, structs) -> dict:
+    """aiMetadata → dict; nested metadata whose keys all repeat the parent key
+    (how the glTF importer stores JSON arrays) becomes a list."""
+    if not _addr(ptr):
+        return {}
+    m = ptr.contents
+    out: dict = {}
+    for i in range(m.mNumProperties):
+        key = _text(m.mKeys[i])
+        out[key] = _meta_value(m.mValues[i], structs, key)
+    return out
+
+
+def _meta_value(entry, structs, key):
+    t, p = entry.mType, entry.mData
+    if not p:
+        return None
+    scalar = {
+        0: ctypes.c_bool,
+        1: ctypes.c_int32,
+        2: ctypes.c_uint64,
+        3: ctypes.c_float,
+        4: ctypes.c_double,
+        8: ctypes.c_int64,
+        9: ctypes.c_uint32,
+    }
+    if t in scalar:
+        return ctypes.cast(p, ctypes.POINTER(scalar[t])).contents.value
+    if t == 5:
+        return _text(ctypes.cast(p, ctypes.POINTER(structs.String)).contents)
+    if t == 6:
+        v = ctypes.cast(p, ctypes.POINTER(structs.Vector3D)).contents
+        return [v.x, v.y, v.z]
+    if t == 7:
+        sub = ctypes.cast(p, ctypes.POINTER(structs.Metadata)).contents
+        keys = [_text(sub.mKeys[i]) for i in range(sub.mNumProperties)]
+        values = [_meta_value(sub.mValues[i], structs, k) for i, k in enumerate(keys)]
+        if keys and all(k == key for k in keys):
+            return values
+        return dict(zip(keys, values, strict=True))
+    return None
+
+
+class _Node:
+    __slots__ = ("name", "local", "parent", "meshes", "extras", "world")
+
+    def __init__(self, name, local, parent, meshes, extras):
+        self.name, self.local, self.parent, self.meshes, self.extras = (
+            name,
+            local,
+            parent,
+            meshes,
+            extras,
+        )
+        self.world = None
+
+
+class _RawMesh:
+    __slots__ = (
+        "name",
+        "node",
+        "positions",
+        "normals",
+        "uvs",
+        "indices",
+        "bones",
+        "material",
+        "skipped",
+    )
+
+
+class _Converter:
+    def __init__(self, lib: Assimp, scene, path: Path, name: str | None):
+        self.lib, self.scene, self.path = lib, scene, path
+        self.model_name = name or path.stem
+        self.warnings: list[str] = []
+
+    def fail(self, message: str):
+        raise ModelError(f"{self.path}: {message}")
+
+    # scene graph
+
+    def read_nodes(self) -> list[_Node]:
+        nodes: list[_Node] = []
+        stack = [(self.scene.mRootNode, -1)]
+        while stack:
+            ptr, parent = stack.pop()
+            if not _addr(ptr):
+                continue
+            n = ptr.contents
+            local = _matrix(n.mTransformation)
+            name = _text(n.mName)
+            if not np.all(np.isfinite(local)):
+                self.fail(f"node {name!r} has a NaN or infinite transform")
+            meshes = [int(i) for i in _array(n.mMeshes, "<u4", n.mNumMeshes)]
+            nodes.append(
+                _Node(name, local, parent, meshes, _metadata(n.mMetadata, self.lib.structs))
+            )
+            me = len(nodes) - 1
+            nodes[me].world = local if parent < 0 else nodes[parent].world @ local
+            children = [n.mChildren[i] for i in range(n.mNumChildren)]
+            stack.extend((c, me) for c in reversed(children))
+        return nodes
+
+    def read_mesh(self, index: int) -> _RawMesh:
+        m = self.scene.mMeshes[index].contents
+        raw = _RawMesh()
+        raw.name = _text(m.mName) or f"mesh{index}"
+        raw.node = None
+        raw.material = int(m.mMaterialIndex)
+        raw.skipped = not (m.mPrimitiveTypes & AI_PRIMITIVE_TRIANGLE)
+        n = int(m.mNumVertices)
+        what = f"mesh {raw.name!r}"
+        raw.positions = _array(m.mVertices, "<f4", 3 * n).reshape(n, 3).astype(float)
+        raw.normals = (
+            _array(m.mNormals, "<f4", 3 * n).reshape(n, 3).astype(float)
+            if _addr(m.mNormals)
+            else np.zeros((n, 3))
+        )
+        uv_ptr = m.mTextureCoords[0]
+        raw.uvs = (
+            _array(uv_ptr, "<f4", 3 * n).reshape(n, 3)[:, :2].astype(np.float32)
+            if _addr(uv_ptr)
+            else np.zeros((n, 2), np.float32)
+        )
+        for label, arr in (
+            ("positions", raw.positions),
+            ("normals", raw.normals),
+            ("UV coordinates", raw.uvs),
+        ):
+            if not np.all(np.isfinite(arr)):
+                self.fail(f"{what} has NaN or infinite {label}")
+        faces = _array(m.mFaces, _FACE, int(m.mNumFaces))
+        tri = faces[faces["n"] == 3]["p"].tolist()
+        if len(tri) < len(faces):
+            self.warnings.append(f"{what}: skipped {len(faces) - len(tri)} non-triangle faces")
+        raw.indices = _triangle_indices(np.asarray(tri, np.uint64))
+        if raw.indices.size and int(raw.indices.max()) >= n:
+            self.fail(f"{what} has face indices beyond its {n} vertices")
+        raw.bones = []
+        for b in range(int(m.mNumBones)):
+            bone = m.mBones[b].contents
+            bname = _text(bone.mName)
+            w = _array(bone.mWeights, _WEIGHT, int(bone.mNumWeights))
+            offset = _matrix(bone.mOffsetMatrix)
+            if len(w) and int(w["v"].max()) >= n:
+                self.fail(
+                    f"{what}: bone {bname!r} weights vertex {int(w['v'].max())} of {n} "
+                    "(corrupt file or a libassimp with another aiBone layout)"
+                )
+            if not (np.all(np.isfinite(w["w"])) and np.all(np.isfinite(offset))):
+                self.fail(f"{what}: bone {bname!r} has NaN or infinite weights or bind matrix")
+            if np.any(w["w"] < 0):
+                self.fail(f"{what}: bone {bname!r} has negative weights")
+            raw.bones.append((bname, offset, w["v"].astype(np.int64), w["w"].astype(float)))
+        return raw
+
+    # materials
+
+    def read_materials(self) -> list[Material]:
+        out = []
+        for i in range(int(self.scene.mNumMaterials)):
+            props = self._material_props(self.scene.mMaterials[i].contents)
+            name = props.get(("?mat.name", 0)) or f"material{i}"
+            color = props.get(("$clr.base", 0)) or props.get(("$clr.diffuse", 0)) or [1.0] * 4
+            color = list(color)[:4] + [1.0] * (4 - min(4, len(color)))
+            if ("$mat.opacity", 0) in props and len(props.get(("$clr.base", 0)) or []) < 4:
+                color[3] = float(props[("$mat.opacity", 0)])
+            rough = props.get(("$mat.roughnessFactor", 0))
+            metal = props.get(("$mat.metallicFactor", 0))
+            if rough is not None:
+                r = max(float(rough), 0.02)
+                shininess = min(max(2.0 / (r * r) - 2.0, 1.0), 1000.0)
+            else:
+                shininess = float(props.get(("$mat.shininess", 0)) or 32.0)
+            texture = props.get(("$tex.file", 12)) or props.get(("$tex.file", 1))
+            tex_path = None
+            if texture:
+                if texture.startswith("*"):
+                    self.warnings.append(f"material {name!r}: embedded texture {texture} ignored")
+                else:
+                    tex_path = (self.path.parent / texture).resolve()
+                    if not tex_path.is_file():
+                        self.warnings.append(f"material {name!r}: texture {tex_path} not found")
+                        tex_path = None
+            base = np.asarray(color, float)
+            if not np.all(np.isfinite(base)):
+                self.fail(f"material {name!r} has a NaN colour")
+            out.append(
+                Material(
+                    name=name,
+                    base_color=np.clip(base, 0.0, 1.0),
+                    shininess=float(shininess),
+                    texture_path=tex_path,
+                    metallic=float(metal) if metal is not None else 0.0,
+                    roughness=float(rough) if rough is not None else 0.5,
+                )
+            )
+        return out or [Material("default")]
+
+    def _material_props(self, mat) -> dict:
+        props = {}
+        for i in range(int(mat.mNumProperties)):
+            p = mat.mProperties[i].contents
+            key = (_text(p.mKey), int(p.mSemantic))
+            if p.mIndex != 0:
+                continue
+            n = int(p.mDataLength)
+            if p.mType == 1:
+                v = list(np.frombuffer(ctypes.string_at(p.mData, n), "<f4").astype(float))
+            elif p.mType == 2:
+                v = list(np.frombuffer(ctypes.string_at(p.mData, n), "<f8"))
+            elif p.mType == 4:
+                v = list(np.frombuffer(ctypes.string_at(p.mData, n), "<i4").astype(int))
+            elif p.mType == 3:
+                length = ctypes.cast(p.mData, ctypes.POINTER(ctypes.c_uint32)).contents.value
+                v = ctypes.string_at(_addr(p.mData) + 4, length).decode("utf-8", "replace")
+            else:
+                continue
+            if isinstance(v, list) and len(v) == 1:
+                v = v[0]
+            props[key] = v
+        return props
+
+    # the model
+
+    def model(self) -> Model:
+        nodes = self.read_nodes()
+        raws = [self.read_mesh(i) for i in range(int(self.scene.mNumMeshes))]
+        for ni, node in enumerate(nodes):
+            for mi in node.meshes:
+                if mi < len(raws) and raws[mi].node is None:
+                    raws[mi].node = ni
+        kept = []
+        for raw in raws:
+            if raw.skipped or not len(raw.indices):
+                self.warnings.append(f"mesh {raw.name!r}: no triangles (points/lines skipped)")
+            elif raw.node is None:
+                self.warnings.append(f"mesh {raw.name!r}: not placed in the scene; skipped")
+            else:
+                kept.append(raw)
+        if not kept:
+            self.fail("the file holds no triangle meshes")
+        materials = self.read_materials()
+        for raw in kept:
+            if raw.material >= len(materials):
+                raw.material = 0
+        used = sorted({raw.material for raw in kept})  # drop materials no mesh uses
+        materials = [materials[i] for i in used]
+        for raw in kept:
+            raw.material = used.index(raw.material)
+
+        by_name: dict[str, int] = {}
+        for ni, node in enumerate(nodes):
+            by_name.setdefault(node.name, ni)
+        bone_names = list(dict.fromkeys(b[0] for raw in kept for b in raw.bones))
+        if bone_names:
+            missing = [b for b in bone_names if b not in by_name]
+            if missing:
+                self.fail(f"bones without a node of the same name: {', '.join(missing)}")
+            joints = self._joint_nodes(nodes, [by_name[b] for b in bone_names])
+        else:
+            joints = []
+            self.warnings.append("no bones: imported as a rigid model with one joint")
+        if len(joints) > MAX_JOINTS:
+            self.fail(f"{len(joints)} joints; the renderer supports at most {MAX_JOINTS}")
+
+        skeleton, limits, extras = self._skeleton(nodes, joints)
+        joint_of = {ni: j for j, ni in enumerate(joints)}
+        rest_world = skeleton.world_matrices(skeleton.rest_pose())
+        inverse_bind = skeleton.inverse_bind
+        bone_offset: dict[int, np.ndarray] = {}
+        for raw in kept:
+            for bname, offset, _, _ in raw.bones:
+                j = joint_of[by_name[bname]]
+                if j not in bone_offset:
+                    bone_offset[j] = offset
+        for j, offset in bone_offset.items():
+            inverse_bind[j] = offset
+        meshes = [
+            self._mesh(raw, nodes, joint_of, by_name, rest_world, inverse_bind) for raw in kept
+        ]
+        clips = self._clips(nodes, joints, skeleton)
+        return Model(
+            path=self.path,
+            name=self.model_name,
+            skeleton=skeleton,
+            meshes=meshes,
+            materials=materials,
+            clips=clips,
+            joint_limits=limits,
+            joint_extras=extras,
+            warnings=self.warnings,
+        )
+
+    def _joint_nodes(self, nodes: list[_Node], bone_nodes: list[int]) -> list[int]:
+        """Bone nodes and every node below them, in depth-first (parents-first) order."""
+        is_bone = np.zeros(len(nodes), bool)
+        is_bone[bone_nodes] = True
+        inside = np.zeros(len(nodes), bool)
+        for ni, node in enumerate(nodes):  # nodes are depth-first: parents come first
+            inside[ni] = is_bone[ni] or (node.parent >= 0 and inside[node.parent])
+        return [int(i) for i in np.flatnonzero(inside)]
+
+    def _skeleton(self, nodes, joints):
+        if not joints:
+            name = self.model_name or "root"
+            skel = Skeleton(
+                [name],
+                [-1],
+                np.zeros((1, 3)),
+                [[0, 0, 0, 1.0]],
+                np.ones((1, 3)),
+                np.eye(4)[None],
+                ["fixed"],
+                np.zeros((1, 3)),
+                {},
+            )
+            return skel, {}, {name: {}}
+        index = {ni: j for j, ni in enumerate(joints)}
+        names = [nodes[ni].name for ni in joints]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            self.fail(f"several joints share a name: {', '.join(dup)}")
+        parents = np.array([index.get(nodes[ni].parent, -1) for ni in joints])
+        local = np.stack(
+            [nodes[ni].local if parents[j] >= 0 else nodes[ni].world for j, ni in enumerate(joints)]
+        )
+        try:
+            t, q, s = decompose(local, tol=1e-4)
+        except DecomposeError:
+            for j in range(len(joints)):
+                try:
+                    decompose(local[j], tol=1e-4)
+                except DecomposeError as exc:
+                    self.fail(
+                        f"joint {names[j]!r}: its transform is not a translation, "
+                        f"rotation and positive scale ({exc})"
+                    )
+            raise
+        types, axes, mimic, limits, extras = [], np.zeros((len(joints), 3)), {}, {}, {}
+        for j, ni in enumerate(joints):
+            ex = nodes[ni].extras
+            extras[names[j]] = ex
+            kind = ex.get("joint_type", "fixed")
+            if kind not in ("revolute", "prismatic", "fixed"):
+                self.fail(
+                    f"joint {names[j]!r}: joint_type {kind!r} is not revolute, prismatic or fixed"
+                )
+            types.append(kind)
+            if kind != "fixed":
+                axis = np.asarray(ex.get("axis", ()), float).reshape(-1)
+                if (
+                    axis.shape != (3,)
+                    or not np.all(np.isfinite(axis))
+                    or np.linalg.norm(axis) < 1e-9
+                ):
+                    self.fail(
+                        f"joint {names[j]!r}: a {kind} joint needs 'axis': [x, y, z], "
+                        f"a non-zero vector (got {ex.get('axis')!r})"
+                    )
+                axes[j] = axis / np.linalg.norm(axis)
+            lim = ex.get("limits")
+            if lim is not None:
+                lim = np.asarray(lim, float).reshape(-1)
+                if lim.shape != (2,) or not np.all(np.isfinite(lim)) or lim[0] > lim[1]:
+                    self.fail(
+                        f"joint {names[j]!r}: 'limits' must be [lo, hi] with lo ≤ hi "
+                        f"(got {ex.get('limits')!r})"
+                    )
+                limits[names[j]] = (float(lim[0]), float(lim[1]))
+        for j, ni in enumerate(joints):
+            mm = nodes[ni].extras.get("mimic")
+            if mm is None:
+                continue
+            if not isinstance(mm, dict) or "joint" not in mm:
+                self.fail(
+                    f'joint {names[j]!r}: \'mimic\' must be {{"joint": name, "multiplier": number}}'
+                )
+            if mm["joint"] not in names:
+                self.fail(f"joint {names[j]!r} mimics unknown joint {mm['joint']!r}")
+            mult = float(mm.get("multiplier", 1.0))
+            mimic[j] = (names.index(mm["joint"]), mult)
+        try:
+            skel = Skeleton(
+                names, parents, t, q, s, np.zeros((len(joints), 4, 4)), types, axes, mimic
+            )
+        except SkeletonError as exc:
+            self.fail(str(exc))
+        rest = skel.world_matrices(skel.rest_pose())
+        skel.inverse_bind = np.linalg.inv(rest)
+        return skel, limits, extras
+
+    def _mesh(self, raw, nodes, joint_of, by_name, rest_world, inverse_bind) -> SkinnedMesh:
+        n = len(raw.positions)
+        node_world = nodes[raw.node].world
+        # the mesh node's joint: itself or its nearest joint ancestor, else joint 0
+        home, ni = 0, raw.node
+        while ni >= 0:
+            if ni in joint_of:
+                home = joint_of[ni]
+                break
+            ni = nodes[ni].parent
+        joints = np.zeros((n, MAX_INFLUENCES), np.int32)
+        weights = np.zeros((n, MAX_INFLUENCES))
+        positions, normals = raw.positions, raw.normals
+        if raw.bones:
+            # bring this mesh into the skeleton's bind space: offset_b = IB[b] @ T
+            j0 = joint_of[by_name[raw.bones[0][0]]]
+            to_bind = np.linalg.inv(inverse_bind[j0]) @ raw.bones[0][1]
+            for bname, offset, _, _ in raw.bones[1:]:
+                j = joint_of[by_name[bname]]
+                other = np.linalg.inv(inverse_bind[j]) @ offset
+                if np.abs(other - to_bind).max() > 1e-3 * max(1.0, np.abs(to_bind).max()):
+                    self.fail(
+                        f"mesh {raw.name!r}: its bones were bound in a different pose "
+                        "than another mesh's; re-export with one bind pose"
+                    )
+            v_idx = np.concatenate([b[2] for b in raw.bones])
+            j_idx = np.concatenate([np.full(len(b[2]), joint_of[by_name[b[0]]]) for b in raw.bones])
+            w_val = np.concatenate([b[3] for b in raw.bones])
+            nz = w_val > 0
+            v_idx, j_idx, w_val = v_idx[nz], j_idx[nz], w_val[nz]
+            # one influence per (vertex, joint): sum duplicates
+            key, inv = np.unique(v_idx * MAX_JOINTS + j_idx, return_inverse=True)
+            w_sum = np.bincount(inv, weights=w_val)
+            v_u, j_u = key // MAX_JOINTS, key % MAX_JOINTS
+            order = np.lexsort((-w_sum, v_u))
+            v_u, j_u, w_sum = v_u[order], j_u[order], w_sum[order]
+            first = np.searchsorted(v_u, v_u, side="left")
+            rank = np.arange(len(v_u)) - first
+            if np.any(rank >= MAX_INFLUENCES):
+                count = len(np.unique(v_u[rank >= MAX_INFLUENCES]))
+                self.warnings.append(
+                    f"mesh {raw.name!r}: {count} vertices had more than "
+                    f"{MAX_INFLUENCES} influences; kept the largest"
+                )
+            keep = rank < MAX_INFLUENCES
+            joints[v_u[keep], rank[keep]] = j_u[keep]
+            weights[v_u[keep], rank[keep]] = w_sum[keep]
+            total = weights.sum(axis=1)
+            loose = total <= 1e-12
+            positions = _apply(to_bind, positions)
+            normals = _apply_normal(to_bind, normals)
+            if loose.any():
+                self.warnings.append(
+                    f"mesh {raw.name!r}: {int(loose.sum())} vertices without "
+                    f"weights follow joint {home}"
+                )
+                # keep them where the mesh's bind space puts them, rigid to `home`
+                fix = np.linalg.inv(rest_world[home] @ inverse_bind[home])
+                positions[loose] = _apply(fix, positions[loose])
+                normals[loose] = _apply_normal(fix, normals[loose])
+                joints[loose] = [home, 0, 0, 0]
+                weights[loose] = [1.0, 0, 0, 0]
+                total[loose] = 1.0
+            weights /= total[:, None]
+        else:
+            fix = np.linalg.inv(rest_world[home] @ inverse_bind[home]) @ node_world
+            positions = _apply(fix, positions)
+            normals = _apply_normal(fix, normals)
+            joints[:, 0] = home
+            weights[:, 0] = 1.0
+        return SkinnedMesh(
+            name=raw.name,
+            positions=positions.astype(np.float32),
+            normals=normals.astype(np.float32),
+            uvs=raw.uvs,
+            joints=joints,
+            weights=weights.astype(np.float32),
+            indices=raw.indices.astype(np.uint32),
+            material=raw.material,
+        )
+
+    # animations
+
+    def _clips(self, nodes, joints, skeleton: Skeleton) -> dict[str, Clip]:
+        clips: dict[str, Clip] = {}
+        joint_by_name = {nodes[ni].name: (j, ni) for j, ni in enumerate(joints)}
+        for a in range(int(self.scene.mNumAnimations)):
+            anim = self.scene.mAnimations[a].contents
+            name = _text(anim.mName) or f"animation{a}"
+            while name in clips:
+                name += "_"
+            tps = float(anim.mTicksPerSecond) or DEFAULT_TICKS_PER_SECOND
+            tracks: dict[str, Track] = {}
+            for c in range(int(anim.mNumChannels)):
+                ch = anim.mChannels[c].contents
+                target = _text(ch.mNodeName)
+                if target not in joint_by_name:
+                    self.warnings.append(
+                        f"animation {name!r}: channel for {target!r}, which is not a joint, ignored"
+                    )
+                    continue
+                j, ni = joint_by_name[target]
+                keys = {
+                    "translations": _array(ch.mPositionKeys, _VKEY, int(ch.mNumPositionKeys)),
+                    "rotations": _array(ch.mRotationKeys, _QKEY, int(ch.mNumRotationKeys)),
+                    "scales": _array(ch.mScalingKeys, _VKEY, int(ch.mNumScalingKeys)),
+                }
+                above = None
+                if skeleton.parents[j] < 0 and nodes[ni].parent >= 0:
+                    above = nodes[nodes[ni].parent].world
+                    if np.allclose(above, np.eye(4), atol=1e-9):
+                        above = None
+                node_local = decompose(nodes[ni].local, tol=1e-4)
+                track = self._track(name, target, keys, tps, node_local, above)
+                if track is not None:
+                    tracks[target] = track
+            if tracks:
+                clips[name] = Clip(name, tracks)
+        return clips
+
+    def _track(self, clip, joint, keys, tps, node_local, above) -> Track | None:
+        """One joint's Track. node_local: the node's own rest (t, q, s) — the values
+        assimp fills channels the file lacks with; above: world matrix of the non-joint
+        nodes above a root joint (None when identity), premultiplied into every key."""
+        where = f"animation {clip!r}, joint {joint!r}"
+        rest = dict(zip(("translations", "rotations", "scales"), node_local, strict=True))
+        chans = {}
+        for channel, k in keys.items():
+            if not len(k):
+                continue
+            t = k["t"] / tps
+            v = k["v"].astype(float)
+            if channel == "rotations":
+                v = v[:, [1, 2, 3, 0]]  # assimp (w, x, y, z) → (x, y, z, w)
+            if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+                self.fail(f"{where}: NaN or infinite {channel[:-1]} keys")
+            if np.any(np.diff(t) <= 0):
+                self.fail(f"{where}: {channel[:-1]} key times are not increasing")
+            if channel == "rotations":
+                if np.any(np.linalg.norm(v, axis=1) < 1e-6):
+                    self.fail(f"{where}: a rotation key is the zero quaternion")
+                v = quat_normalize(v)
+            chans[channel] = (t, v, k["i"])
+        # assimp adds one default key for channels the file lacks: drop those at rest
+        for channel, (t, v, _) in list(chans.items()):
+            if len(chans) > 1 and len(t) == 1:
+                if channel == "rotations":
+                    same = abs(abs(float(np.dot(v[0], rest[channel]))) - 1.0) < 1e-6
+                else:
+                    same = np.allclose(v[0], rest[channel], atol=1e-6)
+                if same:
+                    del chans[channel]
+        if not chans:
+            return None
+        modes = {
+            ch: ("step" if len(i) > 1 and np.all(i == STEP) else "smooth")
+            for ch, (_, _, i) in chans.items()
+        }
+        if any(np.any(i == CUBIC) for _, _, i in chans.values()):
+            self.warnings.append(f"{where}: cubic-spline keys are interpolated linearly")
+        multi = [m for ch, m in modes.items() if len(chans[ch][0]) > 1]
+        mode = "step" if multi and all(m == "step" for m in multi) else None
+        times = np.unique(np.concatenate([t for t, _, _ in chans.values()]))
+        if mode is None and "step" in multi:
+            # a step channel in a smooth track: hold each key until just before the next
+            gap = float(np.diff(times).min()) if len(times) > 1 else 1.0
+            eps = min(1e-4, 0.25 * gap)
+            for ch, (t, _, _) in chans.items():
+                if modes[ch] == "step":
+                    times = np.unique(np.concatenate([times, t[1:] - eps]))
+        values = {
+            ch: _resample(t, v, times, ch, modes[ch] == "step") for ch, (t, v, _) in chans.items()
+        }
+        if above is not None:
+            full = [
+                values.get(c, np.broadcast_to(rest[c], (len(times), len(rest[c]))))
+                for c in ("translations", "rotations", "scales")
+            ]
+            try:
+                t3, q4, s3 = decompose(above @ compose(*full), tol=1e-4)
+            except DecomposeError as exc:
+                self.fail(f"{where}: keyed transform is not TRS below its parents ({exc})")
+            values = {"translations": t3, "rotations": q4, "scales": s3}
+        try:
+            return Track(times, interpolation=mode, **values)
+        except ClipError as exc:
+            self.fail(f"{where}: {exc}")
+
+
+def _apply(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    return pts @ m[:3, :3].T + m[:3, 3]
+
+
+def _apply_normal(m: np.ndarray, nrm: np.ndarray) -> np.ndarray:
+    out = nrm @ np.linalg.inv(m[:3, :3])  # (M^-T n)^T = n^T M^-1
+    length = np.linalg.norm(out, axis=1, keepdims=True)
+    return np.where(length > 1e-12, out / np.maximum(length, 1e-12), out)
+
+
+def _resample(t, v, times, channel: str, step: bool) -> np.ndarray:
+    """Channel keys (t, v) evaluated at times with their own interpolation."""
+    if len(t) == 1:
+        return np.broadcast_to(v[0], (len(times), v.shape[1])).copy()
+    i = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 1)
+    if step:
+        return v[i]
+    k = np.minimum(i + 1, len(t) - 1)
+    span = np.where(k > i, t[k] - t[i], 1.0)
+    u = np.clip((times - t[i]) / span, 0.0, 1.0)
+    if channel == "rotations":
+        return slerp(v[i], v[k], u)
+    return v[i] + (v[k] - v[i]) * u[:, None]
