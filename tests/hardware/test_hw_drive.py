@@ -218,3 +218,35 @@ def test_mirror_poses_the_rig_from_the_servos(sim):
         pose = world.get(arm, Rig).pose
         np.testing.assert_allclose(np.degrees(sk.joint_values(pose)[1]), -45.0)
         assert hw.state == "running" and hw.mode == "mirror"
+
+
+def test_bundled_model_goals_match_the_clip_file_numbers(sim):
+    """Independent of the mapping code: expected ticks straight from wave.json's degrees
+    (a single-axis slerp is linear in the angle) and the config's formula."""
+    import json
+
+    from twin.animation.clipfile import default_clip_path
+    from twin.assets import load_model
+
+    doc = json.loads(default_clip_path().read_text())["tracks"]
+    config = with_joints(load_config(), max_acceleration=0.0)
+    hw = HardwareSystem(config, load_model().skeleton, port=sim.device, rate_hz=200.0, latency_ms=8)
+    log = CycleLog()
+    hw.on_cycle = log
+    with hw:
+        hw.start()
+        hw.play(load_clip(), playhead=2.0)
+        hw.set_mode("drive")
+        assert wait_until(lambda: len(log.goals) >= 150)
+        goals, times, _ = log.arrays()
+    t = np.array(times)
+    per_deg = 4096 / 360
+    expected = np.stack(
+        [2048 + np.interp(t, doc[n]["times"], doc[n]["angle"]) * per_deg
+         for n in ("base_yaw", "shoulder", "elbow", "wrist")]
+        + [2048 + np.interp(t, doc["gripper"]["times"], doc["gripper"]["position"]) * 3000
+           * per_deg],
+        axis=1,
+    )  # fmt: skip
+    err = np.abs(goals - expected)[60:]  # after the ramp from rest
+    assert err.max() <= 0.5 + 1e-6, err.max()

@@ -136,3 +136,16 @@ def test_whole_bus_unplugged_then_the_device_vanishes(hw, sim):
         hw.recover()
     assert hw.state == "fault"  # no crash; the thread is still alive
     assert hw.running
+
+
+def test_torque_goes_off_on_exit_after_a_fault(sim):
+    config = load_config().replace(max_comm_failures=FAILURES)
+    hw = HardwareSystem(config, omx_skeleton(), port=sim.device, rate_hz=200.0, latency_ms=8)
+    hw.start()
+    hw.play(load_clip())
+    hw.set_mode("drive")
+    sim.bus.unplug(14)
+    assert wait_until(lambda: hw.state == "fault")
+    assert all(sim.bus.servo(s).torque_enabled for s in (11, 12, 13, 15))
+    hw.stop()
+    assert not any(sim.bus.servo(s).torque_enabled for s in (11, 12, 13, 15))

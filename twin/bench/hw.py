@@ -28,7 +28,7 @@ def _drive_hz(config, skeleton, clip, baud: int, seconds: float) -> float:
             hw.start()
             hw.play(clip)
             hw.set_mode("drive")
-            time.sleep(0.2)  # warm up
+            time.sleep(0.5)  # warm up
             rates = []
             for _ in range(3):
                 c0, t0 = hw.cycles, time.perf_counter()

@@ -369,15 +369,21 @@ class HardwareSystem:
         self.state = "running"
 
     def _enter_off(self, apply_exit: bool) -> None:
-        was_streaming = self.mode in ("drive", "mirror") and self.state in ("running", "hold")
+        """Stop streaming; with apply_exit, torque off or hold as the config's on_exit says
+        (also after a fault: best effort, servo by servo, then one broadcast)."""
+        was_on = self.mode in ("drive", "mirror") and self.state != "estop"
         self.mode = "off"
         if self.state in ("running", "hold"):
             self.state = "idle"
-        if apply_exit and was_streaming and self.config.on_exit == "torque_off":
+        self._pending = None
+        if apply_exit and was_on and self.config.on_exit == "torque_off":
             try:
                 self.bus.set_torque(False)
             except BusError:
-                self.bus.torque_off_all()
+                try:
+                    self.bus.torque_off_all()
+                except BusError:
+                    pass
 
     def _recover(self) -> None:
         state = self.state
