@@ -322,3 +322,23 @@ def test_benchmark_reports_import_time():
     figures = assets.run(quick=True)
     assert set(figures) == {"assets.import_default_arm_ms"}
     assert 0 < figures["assets.import_default_arm_ms"] < 5000
+
+
+def test_default_clip_plays_on_the_arm(arm):
+    """config/clips/wave.json (the foundation's default clip) animates this model's
+    joints: sampled at its keys, the joint values are the file's angles."""
+    import json
+
+    from twin.animation.clipfile import default_clip_path, load_clip
+
+    doc = json.loads(default_clip_path().read_text())
+    clip = load_clip()
+    assert set(clip.tracks) <= set(ARM_JOINTS)
+    sampler = ClipSampler(clip, arm.skeleton)
+    for joint, track in doc["tracks"].items():
+        j = arm.skeleton.index(joint)
+        values = track.get("angle", track.get("position"))
+        scale = math.pi / 180 if "angle" in track else 1.0
+        for t, v in zip(track["times"], values, strict=True):
+            got = arm.skeleton.joint_values(sampler.sample(float(t)))[j]
+            assert got == pytest.approx(v * scale, abs=1e-6), (joint, t)

@@ -134,10 +134,13 @@ def _version(dll) -> tuple[int, int, int]:
     return tuple(parts)  # type: ignore[return-value]
 
 
-def find_library() -> tuple[Path, str, ctypes.CDLL, tuple[int, int, int]]:
-    """The first candidate that loads and exports aiImportFile, or ModelError."""
+def find_library(
+    search: list[tuple[Path, str]] | None = None,
+) -> tuple[Path, str, ctypes.CDLL, tuple[int, int, int]]:
+    """The first of search (default: candidates()) that loads and exports
+    aiImportFile, or ModelError saying how to get a library."""
     tried: list[str] = []
-    for path, origin in candidates():
+    for path, origin in candidates() if search is None else search:
         try:
             dll = ctypes.CDLL(str(path))
             dll.aiImportFile  # noqa: B018 - raises AttributeError when missing

@@ -6,9 +6,10 @@ at a time with numpy, instead of pyassimp's per-element conversion.
 
 Rules (each applied fallback is noted in ``Model.warnings``):
 
-* Joints are the nodes that bones name, every node below them, in depth-first
-  order (parents first). A root joint's rest transform includes the transforms
-  of the nodes above it, so joint world matrices are in model space.
+* Joints are the nodes that bones name and every node below them (but leaf
+  nodes that only hold meshes), in depth-first order (parents first). A root
+  joint's rest transform includes the transforms of the nodes above it, so
+  joint world matrices are in model space.
 * Node extras / metadata ``joint_type``, ``axis``, ``mimic`` and ``limits`` fill
   the skeleton's joint types, axes and mimic map (joints without them: fixed).
 * A model without bones imports as a rigid model: one fixed joint, named after
@@ -18,7 +19,13 @@ Rules (each applied fallback is noted in ``Model.warnings``):
   the first root joint when the node is outside the skeleton), weight 1: a
   mesh without bones rigidly, where its node puts it at rest; unweighted
   vertices of a skinned mesh where the mesh's bind pose puts them.
+* A mesh shown by several nodes gives one SkinnedMesh per node (a skinned mesh
+  only one: skinning ignores its node).
 * Weights: at most 4 per vertex, the 4 largest, renormalised to sum 1.
+* Materials: base colour, texture path resolved relative to the model file (None,
+  with a warning, when that file is missing), shininess from the file's PBR
+  roughness r as 2 / r² − 2 (the Blinn-Phong exponent of equal highlight width,
+  clamped to 1…1000), or the file's own shininess for non-PBR formats.
 * Inverse bind matrices come from the first mesh a bone appears in; other meshes'
   vertices are brought into that bind space. Joints no bone names bind at rest.
 * Animation channels become one Track per joint; channels with different key
@@ -32,6 +39,7 @@ Rules (each applied fallback is noted in ``Model.warnings``):
 
 from __future__ import annotations
 
+import copy
 import ctypes
 from pathlib import Path
 
@@ -403,18 +411,23 @@ class _Converter:
     def model(self) -> Model:
         nodes = self.read_nodes()
         raws = [self.read_mesh(i) for i in range(int(self.scene.mNumMeshes))]
+        # one instance per node that shows a mesh; a skinned mesh once (skinning
+        # ignores its node, so further instances would coincide)
+        kept, placed = [], set()
         for ni, node in enumerate(nodes):
             for mi in node.meshes:
-                if mi < len(raws) and raws[mi].node is None:
-                    raws[mi].node = ni
-        kept = []
-        for raw in raws:
+                if mi >= len(raws) or (mi in placed and raws[mi].bones):
+                    continue
+                raw = copy.copy(raws[mi])
+                raw.node = ni
+                if not (raw.skipped or not len(raw.indices)):
+                    kept.append(raw)
+                placed.add(mi)
+        for mi, raw in enumerate(raws):
             if raw.skipped or not len(raw.indices):
                 self.warnings.append(f"mesh {raw.name!r}: no triangles (points/lines skipped)")
-            elif raw.node is None:
+            elif mi not in placed:
                 self.warnings.append(f"mesh {raw.name!r}: not placed in the scene; skipped")
-            else:
-                kept.append(raw)
         if not kept:
             self.fail("the file holds no triangle meshes")
         materials = self.read_materials()
@@ -470,13 +483,19 @@ class _Converter:
         )
 
     def _joint_nodes(self, nodes: list[_Node], bone_nodes: list[int]) -> list[int]:
-        """Bone nodes and every node below them, in depth-first (parents-first) order."""
+        """Bone nodes and every node below them but leaves that only hold meshes,
+        in depth-first (parents-first) order."""
         is_bone = np.zeros(len(nodes), bool)
         is_bone[bone_nodes] = True
+        has_child = np.zeros(len(nodes), bool)
+        for node in nodes:
+            if node.parent >= 0:
+                has_child[node.parent] = True
         inside = np.zeros(len(nodes), bool)
         for ni, node in enumerate(nodes):  # nodes are depth-first: parents come first
             inside[ni] = is_bone[ni] or (node.parent >= 0 and inside[node.parent])
-        return [int(i) for i in np.flatnonzero(inside)]
+        mesh_leaf = np.array([bool(n.meshes) for n in nodes]) & ~has_child & ~is_bone
+        return [int(i) for i in np.flatnonzero(inside & ~mesh_leaf)]
 
     def _skeleton(self, nodes, joints):
         if not joints:
