@@ -41,9 +41,13 @@ void skin(vec3 position, vec3 normal, ivec4 joints, vec4 weights, int base,
     vec4 p = vec4(0.0);
     vec3 n = vec3(0.0);
     for (int i = 0; i < 4; i++) {
-        int row = base + joints[i];
-        p += weights[i] * (boneMatrix(row) * vec4(position, 1.0));
-        n += weights[i] * (boneNormalMatrix(row) * normal);
+        // unused slots have weight 0; skipping them saves 7 texel fetches each
+        // (a rigid part's vertex has one influence)
+        if (weights[i] != 0.0) {
+            int row = base + joints[i];
+            p += weights[i] * (boneMatrix(row) * vec4(position, 1.0));
+            n += weights[i] * (boneNormalMatrix(row) * normal);
+        }
     }
     skinnedPosition = p.xyz;
     skinnedNormal = n;

@@ -13,14 +13,14 @@ from twin.errors import RenderError
 
 @pytest.fixture(scope="module")
 def gl_ctx():
-    from twin.render.context import create_headless_context
+    from twin.render.context import create_headless_context, release_headless_context
 
     try:
         ctx = create_headless_context()
     except RenderError as exc:
         pytest.skip(f"no headless OpenGL here: {exc}")
     yield ctx
-    ctx.release()
+    release_headless_context(ctx)
 
 
 @pytest.fixture(scope="module")

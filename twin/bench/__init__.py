@@ -10,7 +10,12 @@ import statistics
 import time
 from collections.abc import Callable
 
-BENCHMARK_MODULES: tuple[str, ...] = ("twin.bench.anim", "twin.bench.assets", "twin.bench.hw")
+BENCHMARK_MODULES: tuple[str, ...] = (
+    "twin.bench.anim",
+    "twin.bench.assets",
+    "twin.bench.hw",
+    "twin.bench.render",
+)
 
 
 def median_us(fn: Callable[[], object], repeat: int = 50, warmup: int = 3) -> float:
@@ -26,7 +31,9 @@ def median_us(fn: Callable[[], object], repeat: int = 50, warmup: int = 3) -> fl
 
 
 def run_all(
-    only: list[str] | None = None, quick: bool = False, progress: Callable[[str], None] | None = None
+    only: list[str] | None = None,
+    quick: bool = False,
+    progress: Callable[[str], None] | None = None,
 ) -> tuple[dict[str, float], dict[str, str]]:
     figures: dict[str, float] = {}
     errors: dict[str, str] = {}

@@ -40,12 +40,49 @@ def create_headless_context(backend: str = "egl"):
     return _check_version(ctx, f"the headless {backend} context")
 
 
+def _release_current_egl() -> None:
+    """Make no EGL context current on this thread.
+
+    A released moderngl standalone (EGL) context stays current; a window's GLX context
+    made current afterwards then shares the thread's GL dispatch with it, and draws go
+    to the EGL context's incomplete framebuffer. Best effort: no EGL, nothing to do."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("EGL") or "libEGL.so.1"
+    try:
+        egl = ctypes.CDLL(name)
+    except OSError:
+        return
+    egl.eglGetCurrentDisplay.restype = ctypes.c_void_p
+    egl.eglGetCurrentContext.restype = ctypes.c_void_p
+    egl.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
+    egl.eglMakeCurrent.restype = ctypes.c_uint
+    display = egl.eglGetCurrentDisplay()
+    if display and egl.eglGetCurrentContext():
+        egl.eglMakeCurrent(display, None, None, None)
+
+
+def before_window() -> None:
+    """Call before creating a window: no headless context may stay current."""
+    _release_current_egl()
+
+
+def release_headless_context(ctx) -> None:
+    """Release a standalone context and leave no EGL context current."""
+    ctx.release()
+    _release_current_egl()
+
+
 def create_window_context():
     """The moderngl context of the current (window) OpenGL context."""
     import moderngl
 
     try:
-        ctx = moderngl.create_context(require=REQUIRED_GL)
+        # moderngl.create_context() hands back a cached default context, which may be
+        # another (e.g. headless) context of this process: wrap the current one afresh
+        moderngl.init_context()
+        ctx = moderngl.get_context()
     except Exception as exc:
         raise RenderError(
             f"cannot use the window's OpenGL context: {exc}. {INSTALL_HINT}"

@@ -86,7 +86,10 @@ class ViewerController:
         self.camera = self._find(Camera) or Camera()
         self.orbit = orbit or OrbitCamera.from_camera(self.camera)
         self.clip_path = Path(clip_path) if clip_path else None
-        self.materials = list(materials or [])
+        # Material components grouped by name: editing one edits every mesh that uses it
+        self.materials: dict[str, list] = {}
+        for mat in materials or []:
+            self.materials.setdefault(getattr(mat, "name", "material"), []).append(mat)
         self.selected: int | None = None
         self.show_help = False
         self.show_gui = True
@@ -369,17 +372,19 @@ class ViewerController:
         if intensity is not None:
             light.intensity = float(intensity)
 
-    def set_material(self, index: int = 0, color=None, shininess=None) -> None:
-        if not self.materials:
-            return
-        mat = self.materials[index]
-        if color is not None:
-            c = np.asarray(color, float)
-            base = np.asarray(mat.base_color, float).copy()
-            base[: len(c)] = c
-            mat.base_color = base
-        if shininess is not None:
-            mat.shininess = float(shininess)
+    def set_material(self, name: str, color=None, shininess=None) -> None:
+        """Recolour (RGB or RGBA, 0..1) or change the Phong exponent of a material."""
+        if name not in self.materials:
+            known = ", ".join(self.materials) or "none"
+            raise TwinError(f"unknown material {name!r}; materials: {known}")
+        for mat in self.materials[name]:
+            if color is not None:
+                c = np.asarray(color, float)
+                base = np.asarray(mat.base_color, float).copy()
+                base[: len(c)] = c
+                mat.base_color = base
+            if shininess is not None:
+                mat.shininess = float(shininess)
 
     # --------------------------------------------------------------- view modes
 
@@ -599,13 +604,13 @@ def _light(imgui, c: ViewerController) -> None:
 
 def _material(imgui, c: ViewerController) -> None:
     s = c.settings
-    for i, mat in enumerate(c.materials):
-        name = getattr(mat, "name", f"material {i}")
+    for i, (name, mats) in enumerate(c.materials.items()):
+        mat = mats[0]
         if imgui.tree_node(f"{name}##m{i}"):
             col = [float(x) for x in np.asarray(mat.base_color, float)[:3]]
             changed, col = imgui.color_edit3("colour", col)
             if changed:
-                c.set_material(i, color=col)
+                c.set_material(name, color=col)
             changed, sh = imgui.slider_float(
                 "shininess",
                 float(mat.shininess),
@@ -615,7 +620,7 @@ def _material(imgui, c: ViewerController) -> None:
                 imgui.SliderFlags_.logarithmic,
             )
             if changed:
-                c.set_material(i, shininess=sh)
+                c.set_material(name, shininess=sh)
             imgui.tree_pop()
     changed, v = imgui.checkbox("texture (T)", s.textures)
     if changed:

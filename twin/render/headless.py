@@ -20,7 +20,7 @@ from twin.animation import AnimationPlayer, AnimationSystem
 from twin.ecs import Camera, CameraSystem, Light, TransformSystem, World
 from twin.render.camera import OrbitCamera
 from twin.render.components import RenderSettings
-from twin.render.context import create_headless_context
+from twin.render.context import create_headless_context, release_headless_context
 from twin.render.renderer import Renderer
 from twin.render.scene import SceneIndex, scene_bounds
 from twin.render.system import RenderSystem
@@ -38,7 +38,12 @@ class Scene:
 
     @property
     def materials(self) -> list:
-        return list(getattr(self.model, "materials", []))
+        """The Material components of this model's mesh entities (what the renderer
+        draws with; spawn_model gives each mesh entity its own copy)."""
+        from twin.assets import Material, MeshRef
+
+        w = self.world
+        return [w.get(e, Material) for e, ref in w.query(MeshRef) if int(ref.rig) == int(self.rig)]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return scene_bounds(self.world)
@@ -137,7 +142,7 @@ class HeadlessRenderer:
     def release(self) -> None:
         self.renderer.release()
         if self._own_ctx:
-            self.ctx.release()
+            release_headless_context(self.ctx)
 
     def __enter__(self) -> HeadlessRenderer:
         return self

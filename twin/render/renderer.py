@@ -533,7 +533,10 @@ class Renderer:
         fp["lightPos"].value = tuple(lt.light_position[:3])
         fp["lightColor"].value = tuple(lt.light_color[:3])
         fp["lightIntensity"].value = float(lt.light_intensity)
+        # the arm stands on y = 0: push the floor back a little so coplanar faces win
+        self.ctx.polygon_offset = (1.0, 1.0)
         self._floor_vao.render(self.ctx.TRIANGLE_STRIP)
+        self.ctx.polygon_offset = (0.0, 0.0)
         self.draw_calls += 1
 
     # ------------------------------------------------------------------ readback

@@ -14,7 +14,7 @@ import numpy as np
 from twin.animation import AnimationSystem
 from twin.ecs import CameraSystem, TransformSystem, World
 from twin.errors import RenderError
-from twin.render.context import INSTALL_HINT, create_window_context
+from twin.render.context import INSTALL_HINT, before_window, create_window_context
 from twin.render.gui import ViewerController, draw_gui
 from twin.render.renderer import Renderer
 from twin.render.system import RenderSystem
@@ -54,6 +54,7 @@ class Viewer:
             double_buffer=True,
             depth_size=24,
         )
+        before_window()
         try:
             self.window = pyglet.window.Window(
                 width=int(size[0]),

@@ -1,0 +1,94 @@
+"""`twin render` end to end (headless): PNG of a time and of a pose, a GIF with a
+progress bar, and the errors a user can make."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from twin.cli import main
+
+SMALL = ["--size", "96x72", "--samples", "0"]
+
+
+@pytest.fixture(autouse=True)
+def _needs_gl(gl_ctx):
+    """Skip with the fixture's reason where there is no headless GL."""
+
+
+def test_png_of_a_time(tmp_path, capsys):
+    out = tmp_path / "t.png"
+    assert main(["render", "--time", "1.5", "--out", str(out), *SMALL]) == 0
+    im = Image.open(out)
+    assert im.size == (96, 72)
+    assert "wrote" in capsys.readouterr().err
+
+
+def test_pose_png_differs_from_rest(tmp_path):
+    rest, posed = tmp_path / "rest.png", tmp_path / "posed.png"
+    args = ["--yaw", "90", "--pitch", "10", *SMALL]
+    assert main(["render", "--pose", "shoulder=0", "--out", str(rest), *args]) == 0
+    assert main(["render", "--pose", "shoulder=40,elbow=-30", "--out", str(posed), *args]) == 0
+    a = np.asarray(Image.open(rest)).astype(int)
+    b = np.asarray(Image.open(posed)).astype(int)
+    assert (np.abs(a - b).max(-1) > 20).mean() > 0.01
+
+
+def test_unknown_joint_lists_valid_ones(tmp_path, capsys):
+    code = main(["render", "--pose", "elbow=10,knee=5", "--out", str(tmp_path / "x.png"), *SMALL])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "unknown joint 'knee'" in err and "shoulder" in err and "elbow" in err
+    assert "Traceback" not in err
+
+
+def test_gif_of_a_range_with_progress(tmp_path, capsys):
+    out = tmp_path / "a.gif"
+    assert (
+        main(["render", "--start", "0", "--end", "1", "--fps", "4", "--out", str(out), *SMALL]) == 0
+    )
+    im = Image.open(out)
+    assert im.n_frames == 4
+    frames = []
+    for i in range(im.n_frames):
+        im.seek(i)
+        frames.append(np.asarray(im.convert("RGB")).astype(int))
+    assert np.abs(frames[0] - frames[-1]).max() > 20  # the arm moved
+    err = capsys.readouterr().err
+    assert "4/4 frames" in err and "[" in err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--start", "0", "--out", "a.gif"], "--start needs --end"),
+        (["--start", "2", "--end", "1", "--out", "a.gif"], "must be after --start"),
+        (["--start", "0", "--end", "1", "--out", "a.png"], "use .gif or .mp4"),
+        (["--time", "0", "--out", "a.bmp"], "use .png"),
+        (["--time", "0", "--out", "nowhere/a.png"], "does not exist"),
+    ],
+)
+def test_user_errors(tmp_path, capsys, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    assert main(["render", *args, *SMALL]) == 1
+    assert message in capsys.readouterr().err
+
+
+def test_mp4_needs_ffmpeg_or_says_so(tmp_path, capsys):
+    import shutil
+
+    out = tmp_path / "a.mp4"
+    code = main(["render", "--start", "0", "--end", "0.5", "--fps", "4", "--out", str(out), *SMALL])
+    if shutil.which("ffmpeg"):
+        assert code == 0 and out.stat().st_size > 0
+    else:
+        assert code == 1
+        assert "needs ffmpeg" in capsys.readouterr().err and not out.exists()
+
+
+def test_bad_size_is_an_argparse_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["render", "--time", "0", "--out", "x.png", "--size", "big"])
+    assert exc.value.code == 2
+    assert "WIDTHxHEIGHT" in capsys.readouterr().err

@@ -1,0 +1,112 @@
+"""Render benchmarks (headless EGL; Mesa llvmpipe where there is no GPU).
+
+render.cpu_frame_ms_1arm     CPU time of one frame of the bundled arm: animation sampling,
+                             transforms, bone upload, uniforms and draw submission (the GL
+                             work itself is finished outside the timed part), 1280x720
+render.fps_720p_1arm         frames per second at 1280x720, one arm, frame = update + draw
+                             + glFinish
+render.fps_720p_100arms      the same for 100 arms (10x10, each at its own clip phase),
+                             drawn instanced: one draw call per mesh for all arms
+render.fps_720p_100arms_per_rig   reference in the same run: the 100 arms drawn one rig
+                             per draw call (no instancing)
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+SIZE = (1280, 720)
+
+
+def _timed_frames(world, ctx, frames: int, warmup: int = 2, dt: float = 1 / 60):
+    """(median CPU seconds of world.update, median seconds of update + glFinish)."""
+    cpu, full = [], []
+    for i in range(warmup + frames):
+        t0 = time.perf_counter()
+        world.update(dt)
+        t1 = time.perf_counter()
+        ctx.finish()
+        t2 = time.perf_counter()
+        if i >= warmup:
+            cpu.append(t1 - t0)
+            full.append(t2 - t0)
+    return statistics.median(cpu), statistics.median(full)
+
+
+def _grid_scene(n: int):
+    from twin.animation import AnimationPlayer
+    from twin.assets import spawn_model
+    from twin.ecs import Camera, Transform
+    from twin.render.headless import default_scene, frame_camera
+
+    scene = default_scene()
+    world, model = scene.world, scene.model
+    player0 = world.get(scene.rig, AnimationPlayer)
+    side = int(np.ceil(np.sqrt(n)))
+    spacing = 0.45
+    roots = [scene.rig]
+    for _ in range(n - 1):
+        roots.append(spawn_model(world, model))
+    for k, e in enumerate(roots):
+        x = (k % side - (side - 1) / 2) * spacing
+        z = (k // side - (side - 1) / 2) * spacing
+        tr = world.try_get(e, Transform)
+        if tr is None:
+            tr = world.add(e, Transform())
+        tr.translation = np.array([x, 0.0, z])
+        if k:
+            player = AnimationPlayer(player0.clip, playhead=k * 0.37)
+            world.add(e, player)
+    world.update(0.0)
+    half = (side - 1) / 2 * spacing + 0.3
+    frame_camera(
+        world.get(scene.camera, Camera),
+        [-half, 0, -half],
+        [half, 0.4, half],
+        pitch_deg=35.0,
+        aspect=SIZE[0] / SIZE[1],
+    )
+    return scene
+
+
+def run(quick: bool = False) -> dict[str, float]:
+    from twin.render.context import create_headless_context, release_headless_context
+    from twin.render.headless import default_scene
+    from twin.render.renderer import Renderer
+    from twin.render.system import RenderSystem
+
+    frames = 5 if quick else 30
+    ctx = create_headless_context()
+    figures: dict[str, float] = {}
+    try:
+        renderer = Renderer(ctx, size=SIZE)
+
+        scene = default_scene()
+        system = scene.world.add_system(RenderSystem(renderer))
+        cpu, full = _timed_frames(scene.world, ctx, frames)
+        scene.world.remove_system(system)
+        figures["render.cpu_frame_ms_1arm"] = cpu * 1e3
+        figures["render.fps_720p_1arm"] = 1.0 / full
+
+        many = _grid_scene(100)
+        system = many.world.add_system(RenderSystem(renderer))
+        _, full = _timed_frames(many.world, ctx, max(frames // 2, 3))
+        figures["render.fps_720p_100arms"] = 1.0 / full
+        figures["render.draw_calls_100arms"] = float(renderer.draw_calls)
+
+        # reference in the same run: the same arms, one draw call per rig and mesh
+        renderer.instancing = False
+        try:
+            _, full_ref = _timed_frames(many.world, ctx, max(frames // 2, 3))
+        finally:
+            renderer.instancing = True
+        figures["render.fps_720p_100arms_per_rig"] = 1.0 / full_ref
+        figures["render.draw_calls_100arms_per_rig"] = float(renderer.draw_calls)
+        many.world.remove_system(system)
+        renderer.release()
+    finally:
+        release_headless_context(ctx)
+    return figures
