@@ -233,12 +233,17 @@ def test_missing_and_unreadable_files(tmp_path):
         load_model(empty)
     broken = tmp_path / "broken.gltf"
     broken.write_text('{"asset": {"version": "2.0"}, "nodes": [')
-    with pytest.raises(ModelError, match="broken.gltf: cannot import this file: .+"):
+    with pytest.raises(ModelError, match=r"broken.gltf: not valid glTF JSON \(Expecting"):
         load_model(broken)
     other = tmp_path / "notes.xyz"
     other.write_text("these are not vertices\n" * 20)
-    with pytest.raises(ModelError, match="notes.xyz: cannot import this file: .+"):
+    with pytest.raises(ModelError, match="notes.xyz: cannot import this file: No suitable "
+                                         "reader .* or a corrupt file"):
         load_model(other)
+    bad_buffer = two_joint_model(tmp_path / "cut.gltf")
+    (tmp_path / "cut.bin").write_bytes((tmp_path / "cut.bin").read_bytes()[:40])
+    with pytest.raises(ModelError, match="cut.gltf: cannot import this file: .+"):
+        load_model(bad_buffer)
 
 
 def test_nan_data_is_refused(tmp_path):

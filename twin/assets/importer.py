@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import copy
 import ctypes
+import json
 from pathlib import Path
 
 import numpy as np
@@ -117,10 +118,14 @@ def load_model(path=None, *, name: str | None = None) -> Model:
         raise ModelError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     if not head:
         raise ModelError(f"{path}: the file is empty")
+    if path.suffix.lower() == ".gltf":
+        _check_json(path)  # libassimp says only "no suitable reader" for broken JSON
     lib = assimp()
     scene_ptr = lib.import_file(str(path), IMPORT_FLAGS)
     if not scene_ptr:
         reason = lib.last_error() or "unknown error"
+        if "No suitable reader" in reason:
+            reason += " (not a format libassimp reads, or a corrupt file)"
         raise ModelError(f"{path}: cannot import this file: {reason}")
     try:
         scene = scene_ptr.contents
@@ -129,6 +134,13 @@ def load_model(path=None, *, name: str | None = None) -> Model:
         return _Converter(lib, scene, path, name).model()
     finally:
         lib.release(scene_ptr)
+
+
+def _check_json(path: Path) -> None:
+    try:
+        json.loads(path.read_bytes())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ModelError(f"{path}: not valid glTF JSON ({exc})") from None
 
 
 # raw readers ---------------------------------------------------------------
