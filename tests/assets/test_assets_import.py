@@ -237,8 +237,10 @@ def test_missing_and_unreadable_files(tmp_path):
         load_model(broken)
     other = tmp_path / "notes.xyz"
     other.write_text("these are not vertices\n" * 20)
-    with pytest.raises(ModelError, match="notes.xyz: cannot import this file: No suitable "
-                                         "reader .* or a corrupt file"):
+    with pytest.raises(
+        ModelError,
+        match="notes.xyz: cannot import this file: No suitable reader .* or a corrupt file",
+    ):
         load_model(other)
     bad_buffer = two_joint_model(tmp_path / "cut.gltf")
     (tmp_path / "cut.bin").write_bytes((tmp_path / "cut.bin").read_bytes()[:40])
