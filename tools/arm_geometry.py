@@ -60,13 +60,21 @@ def merge(parts: list[Part]) -> Part:
     )
 
 
+def dot(a, b) -> float:
+    """3-vector dot product in plain float arithmetic (no BLAS)."""
+    return float(a[0]) * float(b[0]) + float(a[1]) * float(b[1]) + float(a[2]) * float(b[2])
+
+
+def unit(v) -> np.ndarray:
+    v = np.asarray(v, float)
+    return v / math.sqrt(dot(v, v))
+
+
 def frame(x_axis, y_axis) -> np.ndarray:
     """Rotation matrix whose columns are x, y (orthonormalised) and x × y."""
-    x = np.asarray(x_axis, float)
-    x = x / math.sqrt(float(x @ x))
+    x = unit(x_axis)
     y = np.asarray(y_axis, float)
-    y = y - x * float(x @ y)
-    y = y / math.sqrt(float(y @ y))
+    y = unit(y - x * dot(x, y))
     z = np.cross(x, y)
     return np.stack([x, y, z], axis=1)
 
@@ -232,14 +240,14 @@ def tube(path: np.ndarray, radius: float, segments: int = 12) -> Part:
     """Tube of radius along path (K, 3) with parallel-transported frames, open ends."""
     path = np.asarray(path, float)
     tang = np.gradient(path, axis=0)
-    tang /= np.linalg.norm(tang, axis=1, keepdims=True)
+    tang /= np.sqrt(np.sum(tang * tang, axis=1, keepdims=True))
     ref = np.array([0.0, 0.0, 1.0]) if abs(tang[0, 2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     normal = np.cross(tang[0], ref)
-    normal /= np.linalg.norm(normal)
+    normal = unit(normal)
     normals = [normal]
     for i in range(1, len(path)):
-        n = normals[-1] - tang[i] * float(normals[-1] @ tang[i])
-        normals.append(n / np.linalg.norm(n))
+        n = normals[-1] - tang[i] * dot(normals[-1], tang[i])
+        normals.append(unit(n))
     nrm_a = np.array(normals)
     bin_a = np.cross(tang, nrm_a)
     angles = [2.0 * math.pi * k / segments for k in range(segments + 1)]

@@ -43,7 +43,17 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-from arm_geometry import Part, catmull_rom, disc, frame, merge, rounded_box, tube  # noqa: E402
+from arm_geometry import (  # noqa: E402
+    Part,
+    catmull_rom,
+    disc,
+    dot,
+    frame,
+    merge,
+    rounded_box,
+    tube,
+    unit,
+)
 from arm_texture import brushed_aluminium, png_bytes  # noqa: E402
 
 from twin.assets.gltf import GltfBuilder  # noqa: E402
@@ -179,7 +189,7 @@ def link_plate(hub, end, z: float, bone: int, hub_r=0.013, end_r=0.009, thick=0.
     hub = np.asarray(hub, float) + Z * z
     end = np.asarray(end, float) + Z * z
     d = end - hub
-    length = float(np.linalg.norm(d))
+    length = math.sqrt(dot(d, d))
     rot = frame(d, np.cross(Z, d))
     disc_rot = frame(d, Z)
     parts = [
@@ -217,7 +227,7 @@ def build_parts() -> dict[str, list[Part]]:
     )
     add(servo(J[SHOULDER], Z, -Y, YAW, SHOULDER))
     # upper arm: plates from the shoulder horn up to the elbow servo's body
-    d1 = (J[ELBOW] - J[SHOULDER]) / np.linalg.norm(J[ELBOW] - J[SHOULDER])
+    d1 = unit(J[ELBOW] - J[SHOULDER])
     plate_z = SERVO_D / 2 + 0.0015 + 0.002
     for z in (plate_z, -plate_z):
         white.extend(link_plate(J[SHOULDER], J[ELBOW] - 0.023 * d1, z, SHOULDER))
@@ -261,9 +271,9 @@ def cable() -> Part:
     """The flexible cable: a tube along control points, each with a bone coordinate
     u (bone index, fractional inside a blend). Between two integers the weight moves
     from bone ⌊u⌋ to bone ⌊u⌋+1 along a smoothstep."""
-    d1 = (J[ELBOW] - J[SHOULDER]) / np.linalg.norm(J[ELBOW] - J[SHOULDER])
+    d1 = unit(J[ELBOW] - J[SHOULDER])
     n1 = np.array([-d1[1], d1[0], 0.0])  # behind the upper arm
-    elbow_out = (n1 + Y) / np.linalg.norm(n1 + Y)
+    elbow_out = unit(n1 + Y)
     ctrl = [
         ((-0.034, 0.002, 0.0), 0.0),
         ((-0.032, 0.026, 0.0), 0.0),
@@ -347,7 +357,7 @@ def build(out_dir: Path) -> list[Path]:
         w1 = np.where(two, blend, 0.0).astype(np.float32)
         weights[:, 1] = w1
         weights[:, 0] = np.float32(1.0) - w1
-        nrm = part.normals / np.linalg.norm(part.normals, axis=1, keepdims=True)
+        nrm = part.normals / np.sqrt(np.sum(part.normals**2, axis=1, keepdims=True))
         mesh = b.mesh(
             mat_name,
             positions=_q(part.positions, 1e-7),
