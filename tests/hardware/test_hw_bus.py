@@ -36,7 +36,7 @@ def sim():
 
 @pytest.fixture
 def bus(sim):
-    with DynamixelBus(sim.device, 1_000_000, IDS, names=NAMES, latency_ms=4) as b:
+    with DynamixelBus(sim.device, 1_000_000, IDS, names=NAMES, latency_ms=8) as b:
         yield b
 
 

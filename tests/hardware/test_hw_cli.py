@@ -146,7 +146,7 @@ def test_record_then_drive_reproduces_the_poses(sim, tmp_path, monkeypatch, caps
     )
     # drive the recorded clip: at each keyframe the servos go back to the recorded pose
     sim.bus.set_position(11, 3000)
-    hw = HardwareSystem(load_config(), skeleton, port=sim.device, rate_hz=200, latency_ms=8)
+    hw = HardwareSystem(load_config(), skeleton, port=sim.device, rate_hz=200, latency_ms=16)
     with hw:
         hw.start()
         for t, pose in zip([0.0, 0.5, 1.0], poses, strict=True):

@@ -28,7 +28,9 @@ def sim():
 
 def _system(sim, config=None, rate=200.0, **kw):
     config = config or load_config()
-    return HardwareSystem(config, omx_skeleton(), port=sim.device, rate_hz=rate, latency_ms=8, **kw)
+    return HardwareSystem(
+        config, omx_skeleton(), port=sim.device, rate_hz=rate, latency_ms=16, **kw
+    )
 
 
 def test_drive_puts_the_clips_angles_on_the_servos(sim):
@@ -87,7 +89,7 @@ def test_drive_through_the_ecs_samples_by_clock_not_frame_rate(sim):
     world.add(arm, AnimationPlayer(clip, loop="repeat"))
     world.add_system(AnimationSystem())
     # no skeleton given: the system takes the rig's from the world
-    hw = HardwareSystem(load_config(), port=sim.device, rate_hz=100.0, latency_ms=8)
+    hw = HardwareSystem(load_config(), port=sim.device, rate_hz=100.0, latency_ms=16)
     world.add_system(hw)
     with hw:
         hw.start()
@@ -135,7 +137,7 @@ def test_watchdog_holds_when_no_fresh_pose(sim):
     world.add(arm, Rig(sk))
     world.add(arm, AnimationPlayer(load_clip(), playhead=1.0))
     config = load_config().replace(watchdog_s=0.1)
-    hw = HardwareSystem(config, port=sim.device, rate_hz=200.0, latency_ms=8)
+    hw = HardwareSystem(config, port=sim.device, rate_hz=200.0, latency_ms=16)
     world.add_system(AnimationSystem())
     world.add_system(hw)
     with hw:
@@ -157,27 +159,32 @@ def test_watchdog_holds_when_no_fresh_pose(sim):
         assert wait_until(lambda: hw.state == "running", timeout=1.0)
 
 
-def test_emergency_stop_turns_torque_off_within_one_loop_period(sim):
-    hw = _system(sim, rate=100.0)
-    with hw:
-        hw.start()
-        hw.play(load_clip())
-        hw.set_mode("drive")
-        time.sleep(0.1)
-        assert all(sim.bus.servo(s).torque_enabled for s in IDS)
-        t0 = time.perf_counter()
-        unconfirmed = hw.emergency_stop()
-        elapsed = time.perf_counter() - t0
-        assert unconfirmed == []
-        assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
-        assert elapsed < 1 / 100, f"emergency stop took {elapsed * 1000:.1f} ms"
-        assert hw.state == "estop" and hw.mode == "off"
-        assert "emergency stop: torque off on every servo" in hw.fault
-        n = sim.bus.counts["packets"]
-        time.sleep(0.05)
-        assert sim.bus.counts["packets"] == n  # nothing streams after the stop
-        hw.recover()
-        assert hw.state == "idle"
+def test_emergency_stop_turns_torque_off_within_one_loop_period():
+    """Against a simulated chain in its own process with wire-true timing (an in-process
+    simulator shares the GIL with the SDK's busy-wait and would measure that instead)."""
+    from twin.hardware.sim import SimBusProcess
+
+    with SimBusProcess(IDS, true_timing=True) as sim:
+        hw = HardwareSystem(load_config(), omx_skeleton(), port=sim.device, rate_hz=100.0)
+        with hw:
+            hw.start()
+            hw.play(load_clip())
+            hw.set_mode("drive")
+            time.sleep(0.2)
+            assert [sim.bus.get(s, "Torque Enable") for s in IDS] == [1] * 5
+            t0 = time.perf_counter()
+            unconfirmed = hw.emergency_stop()
+            elapsed = time.perf_counter() - t0
+            assert unconfirmed == []
+            assert [sim.bus.get(s, "Torque Enable") for s in IDS] == [0] * 5
+            assert elapsed < 1 / 100, f"emergency stop took {elapsed * 1000:.1f} ms"
+            assert hw.state == "estop" and hw.mode == "off"
+            assert "emergency stop: torque off on every servo" in hw.fault
+            n = sim.call("stats")["packets"]
+            time.sleep(0.05)
+            assert sim.call("stats")["packets"] == n  # nothing streams after the stop
+            hw.recover()
+            assert hw.state == "idle"
 
 
 def test_on_exit_hold_keeps_torque(sim):
@@ -195,7 +202,7 @@ def test_mirror_poses_the_rig_from_the_servos(sim):
     world = World()
     arm = world.create_entity("arm")
     world.add(arm, Rig(sk))
-    hw = HardwareSystem(load_config(), port=sim.device, rate_hz=200.0, latency_ms=8)
+    hw = HardwareSystem(load_config(), port=sim.device, rate_hz=200.0, latency_ms=16)
     world.add_system(hw)
     ticks = {11: 2048 + 512, 12: 2048 - 256, 13: 2048 + 341, 14: 2048, 15: 2048 + 170}
     for sid, t in ticks.items():
@@ -230,7 +237,9 @@ def test_bundled_model_goals_match_the_clip_file_numbers(sim):
 
     doc = json.loads(default_clip_path().read_text())["tracks"]
     config = with_joints(load_config(), max_acceleration=0.0)
-    hw = HardwareSystem(config, load_model().skeleton, port=sim.device, rate_hz=200.0, latency_ms=8)
+    hw = HardwareSystem(
+        config, load_model().skeleton, port=sim.device, rate_hz=200.0, latency_ms=16
+    )
     log = CycleLog()
     hw.on_cycle = log
     with hw:

@@ -374,21 +374,28 @@ class DynamixelBus:
                         raise
             return [found[k] for k in sorted(found)]
 
-    def read(self, sid: int, address: tuple[int, int]) -> int:
+    def read(self, sid: int, address: tuple[int, int], retries: int = 1) -> int:
+        """One register of one servo. A lost or corrupt reply is retried (retries times);
+        a status error is not."""
         with self.lock:
             port = self._require()
             addr, size = address
             fn = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}
-            try:
-                value, result, error = fn[size](port, sid, addr)
-            except _IO_ERRORS as exc:
-                raise self._io_error(exc) from None
+            for attempt in range(retries + 1):
+                try:
+                    value, result, error = fn[size](port, sid, addr)
+                except _IO_ERRORS as exc:
+                    raise self._io_error(exc) from None
+                if result == COMM_SUCCESS or attempt == retries:
+                    break
             self._check(sid, result, error, f"read address {addr}")
             if size == 4 and value >= 1 << 31:
                 value -= 1 << 32
             return int(value)
 
-    def write(self, sid: int, address: tuple[int, int], value: int) -> None:
+    def write(self, sid: int, address: tuple[int, int], value: int, retries: int = 1) -> None:
+        """One register of one servo, confirmed by its status reply (a lost reply is
+        retried: writing the same value twice is harmless for these registers)."""
         with self.lock:
             port = self._require()
             addr, size = address
@@ -397,10 +404,14 @@ class DynamixelBus:
                 2: self._ph.write2ByteTxRx,
                 4: self._ph.write4ByteTxRx,
             }
-            try:
-                result, error = fn[size](port, sid, addr, int(value) & ((1 << (8 * size)) - 1))
-            except _IO_ERRORS as exc:
-                raise self._io_error(exc) from None
+            raw = int(value) & ((1 << (8 * size)) - 1)
+            for attempt in range(retries + 1):
+                try:
+                    result, error = fn[size](port, sid, addr, raw)
+                except _IO_ERRORS as exc:
+                    raise self._io_error(exc) from None
+                if result == COMM_SUCCESS or attempt == retries:
+                    break
             self._check(sid, result, error, f"write address {addr}")
 
     def reboot(self, sid: int) -> None:
