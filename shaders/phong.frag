@@ -7,8 +7,8 @@
 //   colour   = (ambient + (diffuse + specular) * lightIntensity) * baseColour
 //
 // baseColour = material colour, times the texture when useTexture is on, times the
-// vertex colour (white unless the mesh has colours; the bone-weight colours in
-// weight view). Unlike the thesis the specular term is not multiplied by the
+// vertex colour (white unless the mesh has colours). In the bone-weight view the
+// base colour is the weight-blended bone colour alone. Unlike the thesis the specular term is not multiplied by the
 // texture, and there is no highlight on a face turned away from the light.
 
 in vec3 vWorldPos;
@@ -27,6 +27,7 @@ uniform vec4 matColor;
 uniform float shininess;        // Phong exponent (>= 1)
 uniform float specularStrength;
 uniform bool useTexture;
+uniform int shadeMode;          // 1: bone-weight view, the vertex colour alone
 uniform sampler2D baseTexture;
 uniform float alpha;            // < 1 for a translucent (ghost) rig
 uniform vec4 tint;              // rgb mixed into the base colour by tint.a
@@ -47,7 +48,9 @@ void main()
     vec3 specular = specularStrength * spec * lightColor;
 
     vec4 base = matColor * vColor;
-    if (useTexture) {
+    if (shadeMode == 1) {
+        base = vColor;
+    } else if (useTexture) {
         base *= texture(baseTexture, vUV);
     }
     base.rgb = mix(base.rgb, tint.rgb, tint.a);

@@ -56,14 +56,14 @@ def test_gpu_skinning_matches_numpy_for_random_poses_of_the_arm(hr, scene):
             np.testing.assert_allclose(nrm, ref_n, atol=1e-4, err_msg=mesh.name)
 
 
-def arm_pixels(hr, world, rig):
+def arm_pixels(hr, world, rig, tol=6):
     """Mask of pixels the arm covers: the frame against the same frame without the arm."""
     with_arm = hr.render(world)
     world.add(rig, Hidden())
     without = hr.render(world)
     world.remove(rig, Hidden)
     diff = np.abs(with_arm[..., :3].astype(int) - without[..., :3].astype(int)).max(-1)
-    return with_arm, diff > 6
+    return with_arm, diff > tol
 
 
 def test_arm_is_visible_and_roughly_centred(hr, scene):
@@ -169,3 +169,63 @@ def test_weight_view_recolours_the_arm(hr, scene):
     assert (diff[m] > 20).mean() > 0.5
     colours = np.unique((weights[m][:, :3] // 32).reshape(-1, 3), axis=0)
     assert len(colours) >= 4  # several bones' colours
+
+
+def test_material_colour_from_the_gui_recolours_the_arm(hr, scene):
+    from twin.render.gui import ViewerController
+
+    world = scene.world
+    before, m = arm_pixels(hr, world, scene.rig, tol=0)  # every pixel the arm covers
+    c = ViewerController(world, scene.rig, materials=scene.materials)
+    assert "link_white" in c.materials
+    c.set_material("link_white", color=(1.0, 0.0, 0.0))
+    after = hr.render(world)
+    red_gain = after[..., 0].astype(int) - after[..., 1].astype(int)
+    red_before = before[..., 0].astype(int) - before[..., 1].astype(int)
+    assert (red_gain[m] > red_before[m] + 40).mean() > 0.1
+    np.testing.assert_array_equal(after[~m], before[~m])
+
+
+def test_a_ghost_rig_is_drawn_translucent_beside_the_arm(hr, scene):
+    """A second copy of the model with a Ghost component (e.g. the measured pose)."""
+    from twin.assets import spawn_model
+    from twin.render.components import Ghost
+
+    world = scene.world
+    solo = hr.render(world)
+    ghost = spawn_model(world, scene.model, name="measured")
+    world.add(ghost, Ghost(alpha=0.4))
+    rig = world.get(ghost, Rig)
+    set_values = rig.skeleton.joint_values(rig.pose)
+    set_values[rig.skeleton.index("base_yaw")] = np.radians(60)
+    rig.pose.assign(rig.skeleton.pose_from_values(set_values))
+    world.update(0.0)
+    both = hr.render(world)
+    world.add(scene.rig, Hidden())
+    ghost_only = hr.render(world)
+    world.remove(scene.rig, Hidden)
+    world.add(ghost, Hidden())
+    np.testing.assert_array_equal(hr.render(world), solo)  # Hidden really hides it
+    changed = np.abs(both[..., :3].astype(int) - solo[..., :3].astype(int)).max(-1) > 6
+    assert changed.mean() > 0.01
+    # translucent: ghost - background = alpha × (opaque ghost - background), per pixel
+    world.add(scene.rig, Hidden())  # both hidden: the empty scene
+    empty = hr.render(world).astype(float)
+    world.remove(ghost, Hidden)
+    world.get(ghost, Ghost).alpha = 1.0
+    opaque = hr.render(world).astype(float)
+    cover = np.abs(opaque - empty)[..., :3].max(-1) > 30
+    assert cover.mean() > 0.01
+    expected = empty + 0.4 * (opaque - empty)
+    err = np.abs(ghost_only.astype(float) - expected)[cover][:, :3].max(-1)
+    # (coplanar faces of the model, e.g. a cable on a link, can both pass the depth test)
+    assert (err <= 2.0).mean() > 0.97
+
+
+def test_headless_api_images_and_frames(hr, scene):
+    im = hr.image(scene.world)
+    assert im.size == (W, H) and im.mode == "RGBA"
+    frames = list(hr.frames(scene, [0.0, 1.5, 3.0]))
+    assert len(frames) == 3 and frames[0].shape == (H, W, 4)
+    assert np.abs(frames[0].astype(int) - frames[1].astype(int)).max() > 20
+    np.testing.assert_array_equal(frames[1], next(hr.frames(scene, [1.5])))

@@ -92,3 +92,29 @@ def test_bad_size_is_an_argparse_error(capsys):
         main(["render", "--time", "0", "--out", "x.png", "--size", "big"])
     assert exc.value.code == 2
     assert "WIDTHxHEIGHT" in capsys.readouterr().err
+
+
+def test_no_gl_backend_says_what_to_install():
+    from twin.errors import RenderError
+    from twin.render.context import create_headless_context
+
+    with pytest.raises(RenderError, match="apt-get install libegl1"):
+        create_headless_context(backend="no-such-backend")
+
+
+def test_view_without_a_display_is_a_clear_error():
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "twin", "view", "--frames", "1"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 1
+    assert "display" in proc.stderr and "twin render" in proc.stderr
+    assert "Traceback" not in proc.stderr

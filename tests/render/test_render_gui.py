@@ -168,3 +168,23 @@ def test_panels_draw_into_an_image(gl_ctx, scene):
         fbo.release()
     assert (img.max(-1) > 0).mean() > 0.2  # panels and help cover a good part
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 20  # text, not a flat fill
+
+
+def test_edits_of_the_bundled_clip_save_to_a_copy(scene, tmp_path, monkeypatch):
+    from twin.animation.clipfile import default_clip_path
+
+    world, rig, _ = scene
+    monkeypatch.chdir(tmp_path)
+    before = default_clip_path().read_bytes()
+    c = ViewerController(world, rig, clip_path=default_clip_path())
+    written = c.save_clip()
+    assert written == tmp_path / "wave_edited.json" and written.exists()
+    assert default_clip_path().read_bytes() == before
+
+
+def test_slider_ranges_follow_joint_limits(scene):
+    world, rig, _ = scene
+    c = ViewerController(world, rig, joint_limits={"j1": (-1.0, 0.5)})
+    lo, hi = c.slider_range("j1")
+    assert lo == pytest.approx(math.degrees(-1.0)) and hi == pytest.approx(math.degrees(0.5))
+    assert c.slider_range("j2") == pytest.approx((-180.0, 180.0))

@@ -129,7 +129,7 @@ def test_weight_view_colours_vertices_by_bone(plain, tube):
     plain.lighting.ambient_strength = 1.0
     img = draw(plain, [RigDraw(skin(skel), [(mesh, mat)])])
     m = arm_mask(img, bg(plain), tol=3)
-    pal = (weight_palette()[:3] * np.array(mat.base_color[:3]) * 255).round()
+    pal = (weight_palette()[:3] * 255).round()  # the material colour is not used
     ys, xs = np.nonzero(m)
     colours = img[ys, xs, :3].astype(float)
     for k in range(3):  # each bone's colour appears where its weight is 1

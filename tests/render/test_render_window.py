@@ -59,6 +59,7 @@ def viewer(display):
         gui=True,
         clip_path=scene.clip_path,
         materials=scene.materials,
+        joint_limits=scene.model.joint_limits,
         framing=scene.bounds(),
     )
     yield v

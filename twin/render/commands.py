@@ -264,6 +264,7 @@ def run_view(args) -> int:
         gui=not args.no_gui,
         clip_path=scene.clip_path,
         materials=scene.materials,
+        joint_limits=getattr(scene.model, "joint_limits", None),
         framing=scene.bounds(),
         title="twin view",
     )

@@ -79,6 +79,7 @@ class ViewerController:
         orbit: OrbitCamera | None = None,
         clip_path: str | Path | None = None,
         materials=None,
+        joint_limits: dict | None = None,
     ):
         self.world = world
         self.rig_entity = rig
@@ -86,6 +87,14 @@ class ViewerController:
         self.camera = self._find(Camera) or Camera()
         self.orbit = orbit or OrbitCamera.from_camera(self.camera)
         self.clip_path = Path(clip_path) if clip_path else None
+        self.save_path = self.clip_path
+        if self.clip_path is not None:
+            from twin.animation.clipfile import default_clip_path
+
+            if self.clip_path.resolve() == default_clip_path().resolve():
+                # edits of the bundled clip go to a copy in the working folder
+                self.save_path = Path.cwd() / f"{self.clip_path.stem}_edited.json"
+        self.joint_limits = dict(joint_limits or {})  # joint -> (lo, hi), rad or m
         # Material components grouped by name: editing one edits every mesh that uses it
         self.materials: dict[str, list] = {}
         for mat in materials or []:
@@ -272,6 +281,14 @@ class ViewerController:
 
     # ------------------------------------------------------------ joint values
 
+    def slider_range(self, joint: str) -> tuple[float, float]:
+        """A joint slider's range in degrees or millimetres (the joint's limits)."""
+        sk = self.skeleton
+        revolute = sk.joint_types[sk.index(joint)] == "revolute"
+        lo, hi = self.joint_limits.get(joint, (-math.pi, math.pi) if revolute else (-0.05, 0.05))
+        scale = math.degrees(1.0) if revolute else 1e3
+        return lo * scale, hi * scale
+
     def joint_value(self, joint: str) -> float:
         """The joint's value in the shown pose: degrees (revolute) or mm (prismatic)."""
         sk = self.skeleton
@@ -331,11 +348,11 @@ class ViewerController:
         clip = self.clip
         if clip is None:
             raise TwinError("there is no clip to save")
-        target = Path(path) if path else self.clip_path
+        target = Path(path) if path else self.save_path
         if target is None:
             raise TwinError("no clip file to save to: give a path")
         written = save_clip(clip, target)
-        self.clip_path = Path(written)
+        self.save_path = Path(written)
         self.message = f"saved {written}"
         return Path(written)
 
@@ -528,10 +545,10 @@ def _keyframes(imgui, c: ViewerController) -> None:
                 c.move_keyframe(new_t)
             except TwinError as exc:
                 c.message = str(exc)
-    path = str(c.clip_path) if c.clip_path else "clip.json"
-    changed, path = imgui.input_text("file", path)
+    path = str(c.save_path) if c.save_path else "clip.json"
+    changed, path = imgui.input_text("save as", path)
     if changed:
-        c.clip_path = Path(path)
+        c.save_path = Path(path)
     if imgui.button("Save clip (Ctrl+S)"):
         try:
             c.save_clip()
@@ -549,10 +566,9 @@ def _joints(imgui, c: ViewerController) -> None:
     for name in c.moving_joints():
         j = sk.index(name)
         value = c.joint_value(name)
-        if sk.joint_types[j] == "revolute":
-            changed, value = imgui.slider_float(name, value, -180.0, 180.0, "%.1f deg")
-        else:
-            changed, value = imgui.slider_float(name, value, -50.0, 50.0, "%.1f mm")
+        lo, hi = c.slider_range(name)
+        unit = "%.1f deg" if sk.joint_types[j] == "revolute" else "%.1f mm"
+        changed, value = imgui.slider_float(name, value, lo, hi, unit)
         if changed:
             try:
                 c.set_joint_value(name, value)

@@ -38,6 +38,7 @@ class Viewer:
         gui: bool = True,
         clip_path=None,
         materials=None,
+        joint_limits=None,
         settings=None,
         framing=None,
     ):
@@ -80,7 +81,12 @@ class Viewer:
         self.renderer = Renderer(self.ctx, size=fb, target=self.ctx.screen, settings=settings)
         self.render_system = world.add_system(RenderSystem(self.renderer))
         self.controller = ViewerController(
-            world, rig, self.renderer.settings, clip_path=clip_path, materials=materials
+            world,
+            rig,
+            self.renderer.settings,
+            clip_path=clip_path,
+            materials=materials,
+            joint_limits=joint_limits,
         )
         self.controller.framing = framing
         if framing is not None:
