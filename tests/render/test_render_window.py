@@ -157,6 +157,23 @@ def test_keys_and_mouse_drive_the_same_actions(viewer):
     assert viewer.step(1 / 30)
 
 
+def test_headless_rendering_beside_the_open_window(viewer):
+    """A headless image (e.g. a snapshot for docs) while the window runs: each keeps
+    drawing into its own context."""
+    from twin.render.headless import HeadlessRenderer
+
+    with HeadlessRenderer((64, 48), samples=0) as hr:
+        a = hr.render(viewer.world)
+        assert viewer.step(1 / 30)
+        viewer.draw(0.0)
+        shot = viewer.screenshot()
+        b = hr.render(viewer.world)
+    assert a[..., :3].std() > 5 and b[..., :3].std() > 5
+    assert shot[..., :3].std() > 5
+    assert viewer.ctx.error == "GL_NO_ERROR"
+    assert viewer.step(1 / 30)
+
+
 def test_closing_mid_animation_ends_the_loop_cleanly(viewer):
     viewer.controller.play()
     viewer.step(1 / 30)

@@ -116,8 +116,9 @@ class HeadlessRenderer:
 
     def render(self, world: World) -> np.ndarray:
         """Draw the World as it is now; (H, W, 4) uint8 RGBA, top row first."""
-        self.system.update(world, 0.0)
-        return self.renderer.read()
+        with self.ctx:  # current for this frame, whatever else (a window) is current
+            self.system.update(world, 0.0)
+            return self.renderer.read()
 
     def image(self, world: World):
         from PIL import Image

@@ -201,6 +201,7 @@ class Viewer:
         step), draw the scene and the GUI, and show it. False once closed."""
         if self.closed:
             return False
+        before_window()  # a headless context used meanwhile must not stay current
         self.window.switch_to()
         self.window.dispatch_events()
         if self.closed:
