@@ -135,15 +135,36 @@ class Skeleton:
     # displacement (m) along the axis relative to rest, 0 for fixed joints.
 
     def joint_values(self, pose: Pose) -> np.ndarray:
-        delta_q = quat_mul(quat_conj(self.rest_rotations), pose.rotations)
-        safe_axes = np.where(self._moving[:, None], self.joint_axes, [1.0, 0.0, 0.0])
+        return self._values_at(pose, slice(None))
+
+    def _values_at(self, pose: Pose, idx) -> np.ndarray:
+        """Joint values (..., len(idx)) of the joints idx (an index array or slice)."""
+        rest_r = self.rest_rotations[idx]
+        rest_conj = quat_conj(rest_r)
+        moving = self._moving[idx]
+        delta_q = quat_mul(rest_conj, pose.rotations[..., idx, :])
+        safe_axes = np.where(moving[:, None], self.joint_axes[idx], [1.0, 0.0, 0.0])
         angles = twist_angle(delta_q, safe_axes)
         # a prismatic axis is in the joint's own frame, so bring the offset into it
         offset = quat_rotate(
-            quat_conj(self.rest_rotations), pose.translations - self.rest_translations
+            rest_conj, pose.translations[..., idx, :] - self.rest_translations[idx]
         )
-        slide = np.sum(offset * self.joint_axes, axis=-1)
-        return np.where(self._revolute, angles, np.where(self._prismatic, slide, 0.0))
+        slide = np.sum(offset * self.joint_axes[idx], axis=-1)
+        return np.where(self._revolute[idx], angles, np.where(self._prismatic[idx], slide, 0.0))
+
+    def _set_values_at(self, pose: Pose, idx: np.ndarray, values: np.ndarray) -> None:
+        """Pose the joints idx (an index array) at values (..., len(idx)), in place."""
+        rev = idx[self._revolute[idx]]
+        if len(rev):
+            q = quat_from_axis_angle(self.joint_axes[rev], values[..., self._revolute[idx]])
+            pose.rotations[..., rev, :] = quat_mul(self.rest_rotations[rev], q)
+        pri = idx[self._prismatic[idx]]
+        if len(pri):
+            shift = quat_rotate(
+                self.rest_rotations[pri],
+                self.joint_axes[pri] * values[..., self._prismatic[idx], None],
+            )
+            pose.translations[..., pri, :] = self.rest_translations[pri] + shift
 
     def pose_from_values(self, values, base: Pose | None = None) -> Pose:
         """The pose with each moving joint at its value (..., J); others from base or rest.
@@ -160,23 +181,12 @@ class Skeleton:
                 np.broadcast_to(pose.rotations, lead + pose.rotations.shape[-2:]).copy(),
                 np.broadcast_to(pose.scales, lead + pose.scales.shape[-2:]).copy(),
             )
-        rev = self._revolute
-        if rev.any():
-            q = quat_from_axis_angle(self.joint_axes[rev], values[..., rev])
-            pose.rotations[..., rev, :] = quat_mul(self.rest_rotations[rev], q)
-        pri = self._prismatic
-        if pri.any():
-            shift = quat_rotate(
-                self.rest_rotations[pri], self.joint_axes[pri] * values[..., pri, None]
-            )
-            pose.translations[..., pri, :] = self.rest_translations[pri] + shift
+        self._set_values_at(pose, np.flatnonzero(self._moving), values[..., self._moving])
         return pose
 
     def apply_mimic(self, pose: Pose) -> None:
         """Set each mimic joint from its source joint's value × multiplier, in place."""
         if not len(self._mimic_dst):
             return
-        dst = self._mimic_dst
-        mimicked = self.pose_from_values(self.joint_values(pose), base=pose)
-        pose.rotations[..., dst, :] = mimicked.rotations[..., dst, :]
-        pose.translations[..., dst, :] = mimicked.translations[..., dst, :]
+        source = self._values_at(pose, self._mimic_src)
+        self._set_values_at(pose, self._mimic_dst, source * self._mimic_mul)

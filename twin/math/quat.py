@@ -16,30 +16,42 @@ def quat_identity(n: int | tuple[int, ...] | None = None) -> np.ndarray:
 
 def quat_normalize(q) -> np.ndarray:
     q = np.asarray(q, dtype=float)
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(norm > _EPS, q / np.maximum(norm, _EPS), quat_identity(q.shape[:-1]))
+    norm = np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+    out = q / np.maximum(norm, _EPS)
+    tiny = norm[..., 0] <= _EPS
+    if tiny.any():
+        out[tiny] = (0.0, 0.0, 0.0, 1.0)
+    return out
+
+
+_CONJ = np.array([-1.0, -1.0, -1.0, 1.0])
 
 
 def quat_conj(q) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
-    return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+    return np.asarray(q, dtype=float) * _CONJ
 
 
 def quat_mul(a, b) -> np.ndarray:
     """Hamilton product a ⊗ b (apply b first, then a)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ],
-        axis=-1,
-    )
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 1] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 2] = aw * bz + ax * by - ay * bx + az * bw
+    out[..., 3] = aw * bw - ax * bx - ay * by - az * bz
+    return out
+
+
+def _cross(u, v) -> np.ndarray:
+    # np.cross costs tens of microseconds of overhead on small arrays
+    out = np.empty(np.broadcast_shapes(u.shape, v.shape))
+    out[..., 0] = u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1]
+    out[..., 1] = u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]
+    out[..., 2] = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    return out
 
 
 def quat_rotate(q, v) -> np.ndarray:
@@ -48,8 +60,8 @@ def quat_rotate(q, v) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     u = q[..., :3]
     w = q[..., 3:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * _cross(u, v)
+    return v + w * t + _cross(u, t)
 
 
 def quat_from_axis_angle(axis, angle) -> np.ndarray:

@@ -24,9 +24,9 @@ def swing_twist(q, axis) -> tuple[np.ndarray, np.ndarray]:
 
 def twist_angle(q, axis) -> np.ndarray:
     """Signed angle (radians, in (−π, π]) of the rotation q about axis."""
-    q = quat_normalize(q)
+    q = np.asarray(q, dtype=float)
     axis = np.asarray(axis, dtype=float)
-    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-    along = np.sum(q[..., :3] * axis, axis=-1)
+    axis = axis / np.sqrt(np.sum(axis * axis, axis=-1, keepdims=True))
+    along = np.sum(q[..., :3] * axis, axis=-1)  # atan2 needs no unit q
     angle = 2.0 * np.arctan2(along, q[..., 3])
     return (angle + np.pi) % (2 * np.pi) - np.pi
