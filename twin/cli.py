@@ -15,7 +15,9 @@ from twin.errors import TwinError
 
 COMMAND_MODULES: tuple[str, ...] = (
     "twin.animation.commands",
+    "twin.assets.commands",
     "twin.bench.command",
+    "twin.demo",
     "twin.hardware.commands",
     "twin.hardware.sim.command",
     "twin.render.commands",

@@ -1,0 +1,464 @@
+"""`twin demo`: the whole idea end to end on embedded defaults.
+
+The bundled arm's default clip drives a simulated OpenMANIPULATOR-X over real
+DYNAMIXEL Protocol 2.0 (dynamixel-sdk on a pseudo-terminal, the servo chain in its
+own process with wire-true timing), while the twin records what it commanded and
+what the servos report. Headless, it then renders a GIF of the commanded arm with
+the measured arm as a translucent ghost, a contact sheet of the keyframes, and a
+report: loop rate, per-joint tracking error (from positions read back over the
+bus), and faults. With --window (or a display and no --headless) it opens the
+viewer instead, driving and mirroring live."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from twin.errors import TwinError
+
+
+@dataclass
+class Recording:
+    """What one demo run measured. Arrays of N bus cycles or F frames."""
+
+    joint_names: list[str]
+    joint_kinds: list[str]  # "revolute" | "prismatic"
+    cycle_wall: list[float] = field(default_factory=list)
+    cycle_clip_time: list[float] = field(default_factory=list)
+    cycle_present: list[np.ndarray] = field(default_factory=list)  # joint values (rad / m)
+    frame_clip_time: list[float] = field(default_factory=list)
+    frame_measured: list[object] = field(default_factory=list)  # Pose or None
+
+
+@dataclass
+class JointError:
+    name: str
+    unit: str
+    mean: float
+    max: float
+
+
+@dataclass
+class DemoReport:
+    device: str
+    simulated: bool
+    duration_s: float
+    cycles: int
+    loop_hz: float
+    target_hz: float
+    state: str
+    fault: str | None
+    errors: list[JointError]
+    files: dict[str, str]
+
+    def lines(self) -> list[str]:
+        where = "simulated OpenMANIPULATOR-X" if self.simulated else "arm"
+        out = [
+            f"twin demo: {where} on {self.device}",
+            f"  drove     {self.duration_s:.1f} s, {self.cycles} bus cycles "
+            f"(sync write + sync read), {self.loop_hz:.1f} Hz (target {self.target_hz:g} Hz)",
+            "  tracking error, clip command vs position read back over the bus:",
+        ]
+        width = max(len(e.name) for e in self.errors)
+        for e in self.errors:
+            out.append(
+                f"    {e.name:<{width}}  mean {e.mean:6.2f} {e.unit:<2}  max {e.max:6.2f} {e.unit}"
+            )
+        out.append(f"  faults    {self.fault or 'none'} (state {self.state})")
+        for kind, path in self.files.items():
+            out.append(f"  {kind:<9} {path}")
+        return out
+
+    def to_json(self) -> dict:
+        return {
+            "device": self.device,
+            "simulated": self.simulated,
+            "duration_s": self.duration_s,
+            "cycles": self.cycles,
+            "loop_hz": self.loop_hz,
+            "target_hz": self.target_hz,
+            "state": self.state,
+            "fault": self.fault,
+            "tracking_error": {
+                e.name: {"unit": e.unit, "mean": e.mean, "max": e.max} for e in self.errors
+            },
+            "files": self.files,
+        }
+
+
+def tracking_errors(rec: Recording, commanded: np.ndarray) -> list[JointError]:
+    """Per joint |commanded − measured|: degrees for revolute, millimetres for prismatic."""
+    present = np.asarray(rec.cycle_present)
+    diff = np.abs(commanded - present)
+    errors = []
+    for j, (name, kind) in enumerate(zip(rec.joint_names, rec.joint_kinds, strict=True)):
+        col = diff[:, j]
+        if kind == "prismatic":
+            unit, col = "mm", col * 1000.0
+        else:
+            unit, col = "°", np.degrees(col)
+        errors.append(JointError(name, unit, float(col.mean()), float(col.max())))
+    return errors
+
+
+def display_available() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _status(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run_demo(
+    duration: float = 8.0,
+    out_dir: str | Path = "out/demo",
+    port: str | None = None,
+    baud: int | None = None,
+    config_path: str | Path | None = None,
+    clip_path: str | Path | None = None,
+    size: tuple[int, int] = (480, 360),
+    fps: float = 12.0,
+    rate_hz: float | None = None,
+) -> DemoReport:
+    """Drive for duration seconds (headless), then write the GIF, sheet and report."""
+    from twin.animation.clipfile import load_clip
+    from twin.assets import load_model
+    from twin.hardware.config import load_config
+
+    if duration <= 0:
+        raise TwinError(f"--duration must be > 0 seconds, got {duration:g}")
+    if fps <= 0:
+        raise TwinError(f"--fps must be > 0, got {fps:g}")
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TwinError(f"cannot create output folder {out_dir}: {exc.strerror}") from None
+    config = load_config(config_path)
+    clip = load_clip(clip_path)
+    model = load_model()
+    sim = None
+    device = port
+    if port is None:
+        from twin.hardware.sim import SimBusProcess
+
+        models = {j.servo_id: j.model for j in config.joints}
+        _status(f"starting a simulated servo bus: {len(models)} servos, {config.baudrate} baud")
+        sim = SimBusProcess(
+            config.servo_ids,
+            models=models,
+            baudrate=baud or config.baudrate,
+            true_timing=True,
+            positions={j.servo_id: j.zero_offset_ticks for j in config.joints},
+        )
+        sim.start()
+        device = sim.device
+    try:
+        rec, hw_summary = _drive(model, clip, config, device, baud, duration, fps, rate_hz)
+    finally:
+        if sim is not None:
+            sim.close()
+    files = _write_outputs(model, clip, rec, out_dir, size, fps)
+    commanded = _commanded_values(model, clip, config, rec)
+    report = DemoReport(
+        device=device,
+        simulated=sim is not None,
+        duration_s=duration,
+        errors=tracking_errors(rec, commanded),
+        files=files,
+        **hw_summary,
+    )
+    report_path = out_dir / "report.json"
+    from twin.fileio import atomic_write_text
+
+    report.files["report"] = str(report_path)
+    atomic_write_text(report_path, json.dumps(report.to_json(), indent=2) + "\n")
+    return report
+
+
+def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
+    """Run the ECS (animation + hardware + transforms) in real time; record."""
+    from twin.animation import AnimationPlayer, AnimationSystem
+    from twin.ecs import TransformSystem, World
+    from twin.hardware.system import HardwareSystem
+
+    world = World()
+    world.add_system(AnimationSystem())
+    world.add_system(TransformSystem())
+    from twin.assets import spawn_model
+
+    arm = spawn_model(world, model, name="commanded arm")
+    player = world.add(arm, AnimationPlayer(clip, loop="repeat", playing=False))
+    hw = HardwareSystem(
+        config, model.skeleton, port=device, baudrate=baud, rate_hz=rate_hz, rig=arm
+    )
+    world.add_system(hw)
+    rec = Recording(
+        joint_names=list(config.joint_names),
+        joint_kinds=[
+            model.skeleton.joint_types[model.skeleton.index(n)] for n in config.joint_names
+        ],
+    )
+    lock = threading.Lock()
+
+    def on_cycle(h) -> None:
+        if not player.playing or h.animation_time is None or not np.all(h.present_ok):
+            return
+        values = h.joint_map.values_from_ticks(h.present_ticks)
+        with lock:
+            rec.cycle_wall.append(time.perf_counter())
+            rec.cycle_clip_time.append(h.animation_time)
+            rec.cycle_present.append(values)
+
+    hw.on_cycle = on_cycle
+    try:
+        hw.start()
+        world.update(0.0)
+        hw.set_mode("drive")
+        _move_to_start(world, hw, model.skeleton, clip)
+        player.play()
+        _status(f"driving {clip.name!r} on {hw.bus.where()} for {duration:g} s")
+        t0 = last = time.perf_counter()
+        next_frame = t0
+        shown = t0
+        while True:
+            now = time.perf_counter()
+            if now - t0 >= duration:
+                break
+            world.update(now - last)
+            last = now
+            if hw.state in ("fault", "hardware_error", "estop"):
+                _status(f"stopped: {hw.fault}")
+                break
+            if now >= next_frame:
+                next_frame += 1.0 / fps
+                rec.frame_clip_time.append(player.time)
+                measured = hw.measured_pose
+                rec.frame_measured.append(measured.copy() if measured is not None else None)
+            if now - shown >= 1.0:
+                shown = now
+                _status(f"  {now - t0:4.1f} s  {hw.cycles} cycles  {hw.cycle_hz:6.1f} Hz")
+            time.sleep(0.005)
+    except KeyboardInterrupt:
+        hw.emergency_stop()
+        raise
+    finally:
+        hw.stop()
+    with lock:
+        cycles = len(rec.cycle_wall)
+        span = rec.cycle_wall[-1] - rec.cycle_wall[0] if cycles > 1 else 0.0
+    if cycles == 0:
+        raise TwinError(f"no bus cycle completed on {device}: {hw.fault or 'no reply'}")
+    summary = {
+        "cycles": cycles,
+        "loop_hz": (cycles - 1) / span if span > 0 else 0.0,
+        "target_hz": hw.rate_hz,
+        "state": hw.state,
+        "fault": hw.fault,
+    }
+    return rec, summary
+
+
+def _move_to_start(world, hw, skeleton, clip, timeout: float = 5.0) -> None:
+    """Ramp the arm to the clip's first pose (velocity-limited) before playing, so the
+    measurement starts on the clip, not on the way to it."""
+    from twin.animation import ClipSampler
+
+    target = hw.joint_map.joint_values(ClipSampler(clip, skeleton).sample(0.0))
+    revolute = np.array(
+        [skeleton.joint_types[skeleton.index(n)] == "revolute" for n in hw.joint_names]
+    )
+    tolerance = np.where(revolute, np.radians(0.5), 0.0005)
+    _status("moving to the clip's first pose")
+    start = last = time.perf_counter()
+    while time.perf_counter() - start < timeout:
+        now = time.perf_counter()
+        world.update(now - last)
+        last = now
+        values = hw.measured_values
+        if hw.state in ("fault", "hardware_error", "estop"):
+            raise TwinError(f"moving to the start pose failed: {hw.fault}")
+        if values is not None and np.all(np.abs(values - target) <= tolerance):
+            return
+        time.sleep(0.01)
+    _status(f"  the arm did not reach the start pose within {timeout:g} s; playing anyway")
+
+
+def _commanded_values(model, clip, config, rec: Recording) -> np.ndarray:
+    """Joint values of the clip at each recorded cycle's clip time (one vectorised call)."""
+    from twin.animation import ClipSampler
+    from twin.hardware.joint_map import JointMap
+
+    poses = ClipSampler(clip, model.skeleton).sample_many(np.asarray(rec.cycle_clip_time))
+    return JointMap(model.skeleton, config).joint_values(poses)
+
+
+def _write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dict[str, str]:
+    from PIL import Image, ImageDraw
+
+    from twin.animation import ClipSampler
+    from twin.assets import spawn_model
+    from twin.ecs import Rig, TransformSystem
+    from twin.render import Ghost, Hidden
+    from twin.render.headless import HeadlessRenderer, default_scene
+    from twin.render.video import Progress
+
+    scene = default_scene(model, clip, animate=False)
+    world = scene.world
+    commanded_rig = world.get(scene.rig, Rig)
+    ghost = spawn_model(world, model, name="measured arm")
+    world.add(ghost, Ghost())
+    ghost_rig = world.get(ghost, Rig)
+    sampler = ClipSampler(clip, model.skeleton)
+    transforms = TransformSystem()
+
+    def pose_at(t: float, measured) -> None:
+        commanded_rig.pose.assign(sampler.sample(t))
+        if measured is None:
+            if not world.has(ghost, Hidden):
+                world.add(ghost, Hidden())
+        else:
+            if world.has(ghost, Hidden):
+                world.remove(ghost, Hidden)
+            ghost_rig.pose.assign(measured)
+        transforms.update(world, 0.0)
+
+    gif_path = out_dir / "demo.gif"
+    sheet_path = out_dir / "keyframes.png"
+    frames = []
+    with HeadlessRenderer(size, samples=4) as hr:
+        progress = Progress(len(rec.frame_clip_time), label="render")
+        for i, (t, measured) in enumerate(
+            zip(rec.frame_clip_time, rec.frame_measured, strict=True)
+        ):
+            pose_at(t, measured)
+            frames.append(Image.fromarray(hr.render(world)).convert("RGB"))
+            progress.update(i + 1)
+        progress.finish()
+        # contact sheet: the clip's keyframes, with the measured arm nearest each time
+        keys = clip.keyframe_times()
+        thumbs = []
+        frame_times = np.asarray(rec.frame_clip_time)
+        for t in keys:
+            measured = None
+            if len(frame_times):
+                k = int(np.argmin(np.abs(frame_times - t)))
+                if abs(frame_times[k] - t) < 1.0 / fps + 1e-9:
+                    measured = rec.frame_measured[k]
+            pose_at(float(t), measured)
+            img = Image.fromarray(hr.render(world)).convert("RGB")
+            ImageDraw.Draw(img).text((8, 6), f"key at {t:.2f} s", fill=(20, 20, 20))
+            thumbs.append(img)
+    if frames:
+        frames[0].save(
+            gif_path,
+            save_all=True,
+            append_images=frames[1:],
+            duration=int(round(1000 / fps)),
+            loop=0,
+            optimize=False,
+        )
+    cols = min(4, len(thumbs))
+    rows = math.ceil(len(thumbs) / cols)
+    w, h = size
+    sheet = Image.new("RGB", (cols * w, rows * h), (255, 255, 255))
+    for i, img in enumerate(thumbs):
+        sheet.paste(img, ((i % cols) * w, (i // cols) * h))
+    sheet.save(sheet_path)
+    files = {"sheet": str(sheet_path)}
+    if frames:
+        files["gif"] = str(gif_path)
+    return files
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="drive a simulated arm with the default clip and show the twin (the main job)",
+        description=(
+            "The main job on embedded defaults: the bundled OpenMANIPULATOR-X clip drives a "
+            "simulated servo chain over DYNAMIXEL Protocol 2.0 (dynamixel-sdk on a "
+            "pseudo-terminal, wire-true timing), or a real arm with --port. Headless (no "
+            "display, or --headless) it writes a GIF of the commanded arm with the measured "
+            "arm as a ghost, a PNG contact sheet of the keyframes and report.json, and prints "
+            "the loop rate, the per-joint tracking error and any faults. With a display it "
+            "opens the viewer, driving live (--headless to force files)."
+        ),
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=8.0,
+        metavar="S",
+        help="seconds to drive (default 8: one pass of the default clip)",
+    )
+    p.add_argument(
+        "--out",
+        default="out/demo",
+        metavar="DIR",
+        help="folder for demo.gif, keyframes.png, report.json (default: out/demo)",
+    )
+    p.add_argument(
+        "--port", metavar="DEVICE", help="a real arm's serial device instead of the simulated bus"
+    )
+    p.add_argument("--baud", type=int, metavar="N", help="baud rate (default: the config's)")
+    p.add_argument("--config", metavar="FILE", help="arm joint map (default: OpenMANIPULATOR-X)")
+    p.add_argument("--clip", metavar="FILE", help="clip to drive (default: config/clips/wave.json)")
+    p.add_argument("--rate", type=float, metavar="HZ", help="bus loop rate (default: the config's)")
+    p.add_argument("--size", default="480x360", metavar="WxH", help="frame size (default 480x360)")
+    p.add_argument("--fps", type=float, default=12.0, help="GIF frames per second (default 12)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--headless", action="store_true", help="write files, open no window")
+    mode.add_argument("--window", action="store_true", help="open the viewer (needs a display)")
+    p.set_defaults(func=run)
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise TwinError(f"--size must look like 480x360, got {text!r}") from None
+    if not (16 <= w <= 4096 and 16 <= h <= 4096):
+        raise TwinError(f"--size {text}: each side must be 16..4096 pixels")
+    return w, h
+
+
+def run(args) -> int:
+    size = _parse_size(args.size)
+    if args.window or (not args.headless and display_available()):
+        return _run_window(args)
+    report = run_demo(
+        duration=args.duration,
+        out_dir=args.out,
+        port=args.port,
+        baud=args.baud,
+        config_path=args.config,
+        clip_path=args.clip,
+        size=size,
+        fps=args.fps,
+        rate_hz=args.rate,
+    )
+    print("\n".join(report.lines()))
+    return 0 if report.fault is None else 1
+
+
+def _run_window(args) -> int:
+    from twin.cli import main
+
+    argv = ["view", "--mode", "drive"]
+    argv += ["--port", args.port] if args.port else ["--sim"]
+    if args.config:
+        argv += ["--config", args.config]
+    if args.clip:
+        argv += ["--clip", args.clip]
+    if args.baud:
+        argv += ["--baud", str(args.baud)]
+    return main(argv)
