@@ -11,8 +11,10 @@ from render_helpers import tube_skeleton
 
 from twin.animation import AnimationPlayer, AnimationSystem, Clip, Track
 from twin.animation.clipfile import load_clip
+from twin.assets.model import Material
 from twin.ecs import Camera, Light, Rig, TransformSystem, World
 from twin.errors import TwinError
+from twin.render import gui as panels
 from twin.render.components import RenderSettings
 from twin.render.gui import KEYS, ViewerController, draw_gui
 
@@ -155,9 +157,19 @@ def test_panels_draw_into_an_image(gl_ctx, scene):
         io.display_size = (400, 300)
         gui = ModernglImGuiRenderer(gl_ctx)
         c.show_help = True
+        c.select_keyframe(1)  # shows the keyframe's time field
+        c.set_light()
+        world.add(world.create_entity("ambient"), Light(kind="ambient"))
+        mat = Material("paint", np.array([0.5, 0.5, 0.5, 1.0]), 16.0)
+        c.materials = {"paint": [mat]}
         for _ in range(2):  # the first frame creates the font atlas
             imgui.new_frame()
             draw_gui(c)
+            # and every collapsed panel, drawn open
+            imgui.begin("all panels")
+            for panel in (panels._camera, panels._light, panels._material):
+                panel(imgui, c)
+            imgui.end()
             imgui.render()
             fbo.use()
             gui.render(imgui.get_draw_data(), (400, 300))
