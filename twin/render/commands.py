@@ -95,6 +95,21 @@ def register(sub) -> None:
     view.add_argument(
         "--screenshot", metavar="FILE.png", help="with --frames: save the last frame as a PNG"
     )
+    from twin.hardware.commands import add_bus_arguments
+
+    bus = view.add_argument_group(
+        "servos",
+        "With --sim or --port the viewer also streams to the servos (drive: the animation "
+        "moves the arm, and the pose read back is drawn as a translucent ghost) or reads "
+        "them (mirror: the arm on screen follows the servos, torque off). X in the window "
+        "is an emergency stop.",
+    )
+    add_bus_arguments(bus)
+    bus.add_argument(
+        "--mode",
+        choices=("drive", "mirror"),
+        help="what the servos do (default: drive when --sim or --port is given)",
+    )
     view.set_defaults(func=run_view)
 
     render = sub.add_parser(
@@ -253,36 +268,80 @@ def run_render(args) -> int:
 
 
 def run_view(args) -> int:
+    if args.mode is None and not (args.sim or args.port):
+        return _view(args)
+    from twin.hardware.commands import serial_port
+    from twin.hardware.config import load_config
+
+    config = load_config(args.config)
+    with serial_port(args, config) as (device, baud):
+        return _view(args, config, device, baud, args.mode or "drive")
+
+
+def _view(args, config=None, device=None, baud=None, mode=None) -> int:
     from twin.render.headless import default_scene
     from twin.render.window import Viewer
 
-    scene = default_scene(args.model, args.clip)
-    viewer = Viewer(
-        scene.world,
-        scene.rig,
-        size=args.size,
-        gui=not args.no_gui,
-        clip_path=scene.clip_path,
-        materials=scene.materials,
-        joint_limits=getattr(scene.model, "joint_limits", None),
-        framing=scene.bounds(),
-        title="twin view",
-    )
-    if args.frames is None:
-        return viewer.run()
+    scene = default_scene(args.model, args.clip, animate=mode != "mirror")
+    hw = None
+    if mode is not None:
+        hw = _attach_hardware(scene, config, device, baud, mode)
     try:
-        for _ in range(max(args.frames, 1)):
-            if not viewer.step():
-                break
-        if args.screenshot and viewer.window is not None:
-            from twin.render.video import save_png
+        viewer = Viewer(
+            scene.world,
+            scene.rig,
+            size=args.size,
+            gui=not args.no_gui,
+            clip_path=scene.clip_path,
+            materials=scene.materials,
+            joint_limits=getattr(scene.model, "joint_limits", None),
+            framing=scene.bounds(),
+            title="twin view" + (f": {mode} {device}" if hw else ""),
+        )
+        viewer.controller.hardware = hw
+        if args.frames is None:
+            return viewer.run()
+        try:
+            for _ in range(max(args.frames, 1)):
+                if not viewer.step():
+                    break
+            if args.screenshot and viewer.window is not None:
+                from twin.render.video import save_png
 
-            viewer.window.switch_to()
-            viewer.draw(0.0)
-            save_png(Path(args.screenshot), viewer.screenshot())
+                viewer.window.switch_to()
+                viewer.draw(0.0)
+                save_png(Path(args.screenshot), viewer.screenshot())
+        finally:
+            viewer.close()
+        return 0
+    except KeyboardInterrupt:
+        if hw is not None:
+            hw.emergency_stop()
+        raise
     finally:
-        viewer.close()
-    return 0
+        if hw is not None:
+            hw.stop()
+
+
+def _attach_hardware(scene, config, device, baud, mode):
+    """A HardwareSystem on the scene's rig; in drive mode a ghost rig shows the pose read
+    back from the servos. Returns the started system."""
+    from twin.assets import spawn_model
+    from twin.hardware.ghost import MeasuredPoseSystem
+    from twin.hardware.system import HardwareSystem
+    from twin.render.components import Ghost
+
+    world = scene.world
+    hw = HardwareSystem(config, scene.model.skeleton, port=device, baudrate=baud, rig=scene.rig)
+    world.add_system(hw)
+    if mode == "drive":
+        ghost = spawn_model(world, scene.model, name="measured arm")
+        world.add(ghost, Ghost())
+        world.add_system(MeasuredPoseSystem(hw, ghost))
+    hw.start()
+    world.update(0.0)
+    hw.set_mode(mode)
+    return hw
 
 
 __all__ = ["parse_pose", "register", "run_render", "run_view", "RenderError"]

@@ -39,6 +39,7 @@ KEYS: tuple[tuple[str, str], ...] = (
     ("G", "ghost arm on / off (when there is one)"),
     ("F", "frame the arm (reset the camera)"),
     ("Ctrl+S", "save the clip"),
+    ("X", "emergency stop: torque off on every servo (with --sim / --port)"),
     ("F1 or H", "this help"),
     ("Tab", "hide / show the GUI panels"),
     ("Esc or Q", "quit"),
@@ -106,6 +107,7 @@ class ViewerController:
         self.message = ""
         self.stats = FrameStats()
         self.framing = None  # (lo, hi) of the arm, for "frame the arm"
+        self.hardware = None  # a HardwareSystem when the viewer drives or mirrors servos
 
     def _find(self, kind):
         for _, comp in self.world.query(kind):
@@ -427,6 +429,38 @@ class ViewerController:
     def toggle_help(self) -> None:
         self.show_help = not self.show_help
 
+    # --------------------------------------------------------------- hardware
+
+    def emergency_stop(self) -> None:
+        if self.hardware is None:
+            self.message = "no servo bus (start with --sim or --port)"
+            return
+        unconfirmed = self.hardware.emergency_stop()
+        self.message = "EMERGENCY STOP: torque off" + (
+            f" (not confirmed by ids {unconfirmed})" if unconfirmed else ""
+        )
+
+    def recover_hardware(self) -> None:
+        if self.hardware is not None:
+            self.hardware.recover()
+            self.message = f"hardware: {self.hardware.state}"
+
+    def set_hardware_mode(self, mode: str) -> None:
+        if self.hardware is not None:
+            self.hardware.set_mode(mode)
+
+    def hardware_lines(self) -> list[str]:
+        hw = self.hardware
+        if hw is None:
+            return []
+        lines = [f"{hw.mode}  state {hw.state}  {hw.cycle_hz:6.1f} Hz  {hw.cycles} cycles"]
+        if hw.fault:
+            lines.append(f"fault: {hw.fault}")
+        if hw.mode == "drive":
+            for name, err in zip(hw.joint_names, hw.tracking_error_deg, strict=True):
+                lines.append(f"  {name:<10} error {err:+6.2f}°")
+        return lines
+
 
 # ------------------------------------------------------------------- ImGui panels
 
@@ -457,6 +491,8 @@ def draw_gui(c: ViewerController) -> None:
         _playback(imgui, c)
     if c.clip is not None and imgui.collapsing_header("Keyframes", open_):
         _keyframes(imgui, c)
+    if c.hardware is not None and imgui.collapsing_header("Hardware", open_):
+        _hardware(imgui, c)
     if imgui.collapsing_header("Joints", open_):
         _joints(imgui, c)
     if imgui.collapsing_header("Camera"):
@@ -654,6 +690,22 @@ def _material(imgui, c: ViewerController) -> None:
         changed, v = imgui.checkbox(label, getattr(s, attr))
         if changed:
             setattr(s, attr, v)
+
+
+def _hardware(imgui, c: ViewerController) -> None:
+    imgui.push_style_color(imgui.Col_.button, (0.75, 0.1, 0.1, 1.0))
+    if imgui.button("EMERGENCY STOP (X)"):
+        c.emergency_stop()
+    imgui.pop_style_color()
+    imgui.same_line()
+    if imgui.button("Recover"):
+        c.recover_hardware()
+    for mode in ("drive", "mirror", "off"):
+        imgui.same_line()
+        if imgui.radio_button(mode, c.hardware.mode == mode):
+            c.set_hardware_mode(mode)
+    for line in c.hardware_lines():
+        imgui.text(line)
 
 
 def _help_overlay(imgui) -> None:

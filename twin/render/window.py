@@ -173,6 +173,7 @@ class Viewer:
             key.B: c.toggle_weights,
             key.G: c.toggle_ghosts,
             key.F: c.frame_arm,
+            key.X: c.emergency_stop,
             key.F1: c.toggle_help,
             key.H: c.toggle_help,
             key.TAB: lambda: setattr(c, "show_gui", not c.show_gui),

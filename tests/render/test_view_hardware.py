@@ -1,0 +1,95 @@
+"""`twin view` with servos: the real window under Xvfb, the real dynamixel-sdk, the
+simulated bus in its own process. Drive draws the measured arm as a ghost; X is an
+emergency stop; mirror poses the on-screen arm from the servos."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from twin.ecs import Rig
+from twin.hardware.config import load_config
+from twin.hardware.sim import SimBusProcess
+from twin.render import Ghost
+
+pytestmark = pytest.mark.xvfb
+
+
+@pytest.fixture
+def sim():
+    config = load_config()
+    models = {j.servo_id: j.model for j in config.joints}
+    with SimBusProcess(config.servo_ids, models=models, true_timing=False) as s:
+        yield config, s
+
+
+def _viewer(display, config, device, mode):
+    os.environ["DISPLAY"] = display
+    from twin.render.commands import _attach_hardware
+    from twin.render.headless import default_scene
+    from twin.render.window import Viewer
+
+    scene = default_scene(animate=mode == "drive")
+    hw = _attach_hardware(scene, config, device, None, mode)
+    viewer = Viewer(scene.world, scene.rig, size=(320, 240), vsync=False, gui=True)
+    viewer.controller.hardware = hw
+    return scene, hw, viewer
+
+
+def test_drive_shows_the_measured_arm_as_a_ghost_and_x_stops(xvfb_display, sim):
+    config, s = sim
+    scene, hw, viewer = _viewer(xvfb_display, config, s.device, "drive")
+    try:
+        ghosts = [e for e, _ in scene.world.query(Ghost)]
+        assert len(ghosts) == 1
+        for _ in range(25):
+            viewer.step(1 / 30)
+        assert hw.state == "running" and hw.cycles > 10
+        viewer.controller.player.pause()  # the arm comes to rest, so the two can be compared
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and np.abs(hw.tracking_error_deg).max() > 0.1:
+            viewer.step(1 / 30)
+        viewer.step(1 / 30)
+        ghost_values = scene.model.skeleton.joint_values(scene.world.get(ghosts[0], Rig).pose)
+        measured = hw.measured_pose
+        assert np.allclose(ghost_values, scene.model.skeleton.joint_values(measured), atol=0.02)
+        assert np.abs(ghost_values).max() > np.radians(2)  # the arm moved
+        viewer.controller.emergency_stop()
+        assert hw.state == "estop"
+        assert all(s.bus.get(i, "Torque Enable") == 0 for i in config.servo_ids)
+        assert "EMERGENCY STOP" in viewer.controller.message
+    finally:
+        viewer.close()
+        hw.stop()
+
+
+def test_mirror_poses_the_arm_from_the_servos(xvfb_display, sim):
+    config, s = sim
+    scene, hw, viewer = _viewer(xvfb_display, config, s.device, "mirror")
+    try:
+        s.bus.move_by_hand(12, 256)  # shoulder: a sixteenth of a turn = 22.5°
+        for _ in range(15):
+            viewer.step(1 / 30)
+        sk = scene.model.skeleton
+        values = sk.joint_values(scene.world.get(scene.rig, Rig).pose)
+        assert np.isclose(np.degrees(values[sk.index("shoulder")]), 22.5, atol=0.2)
+        assert not list(scene.world.query(Ghost))
+    finally:
+        viewer.close()
+        hw.stop()
+
+
+def test_view_sim_command_runs_and_exits(xvfb_display, tmp_path):
+    shot = tmp_path / "view.png"
+    r = subprocess.run(
+        [sys.executable, "-m", "twin", "view", "--sim", "--frames", "10", "--size", "320x240",
+         "--screenshot", str(shot)],
+        env={**os.environ, "DISPLAY": xvfb_display}, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert shot.stat().st_size > 0 and "simulated servo bus" in r.stderr

@@ -1,0 +1,21 @@
+"""MeasuredPoseSystem: poses a second rig (the 'ghost') from what the servos report."""
+
+from __future__ import annotations
+
+from twin.ecs.components import Rig
+
+
+class MeasuredPoseSystem:
+    """Each frame, copy the HardwareSystem's measured pose into the rig of entity
+    `target` (order 65: after the hardware publishes, before transforms)."""
+
+    order = 65
+
+    def __init__(self, hardware, target: int):
+        self.hardware = hardware
+        self.target = target
+
+    def update(self, world, dt: float) -> None:
+        pose = self.hardware.measured_pose
+        if pose is not None:
+            world.get(self.target, Rig).pose.assign(pose)
