@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -17,32 +15,15 @@ pytestmark = pytest.mark.xvfb
 
 
 @pytest.fixture(scope="module")
-def display():
-    exe = shutil.which("Xvfb")
-    if exe is None:
-        pytest.skip("Xvfb is not installed (apt-get install xvfb); the window test needs it")
-    r, w = os.pipe()
-    proc = subprocess.Popen(
-        [exe, "-displayfd", str(w), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-        pass_fds=(w,),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(w)
-    with os.fdopen(r) as f:
-        number = f.readline().strip()
-    if not number:
-        proc.kill()
-        pytest.skip("Xvfb did not start")
+def display(xvfb_display):
+    """The session's Xvfb (one X server per process: pyglet keeps its first display)."""
     old = os.environ.get("DISPLAY")
-    os.environ["DISPLAY"] = f":{number}"
-    yield os.environ["DISPLAY"]
+    os.environ["DISPLAY"] = xvfb_display
+    yield xvfb_display
     if old is None:
         os.environ.pop("DISPLAY", None)
     else:
         os.environ["DISPLAY"] = old
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 @pytest.fixture(scope="module")

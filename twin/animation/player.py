@@ -84,13 +84,29 @@ class AnimationPlayer:
 
 
 class AnimationSystem:
-    """Advances every player by dt and writes its pose into the entity's Rig."""
+    """Advances every player by dt and writes its pose into the entity's Rig.
+
+    Players of the same clip on the same skeleton are sampled together, in one
+    vectorised call for all their times."""
 
     order = 50
 
     def update(self, world, dt: float) -> None:
         from twin.ecs.components import Rig
 
+        groups: dict[tuple[int, int], list] = {}
         for _, player, rig in world.query(AnimationPlayer, Rig):
             player.advance(dt)
-            player.sampler(rig.skeleton).sample_into(player.time, rig.pose)
+            groups.setdefault((id(player.clip), id(rig.skeleton)), []).append((player, rig))
+        for members in groups.values():
+            player, rig = members[0]
+            sampler = player.sampler(rig.skeleton)
+            if len(members) == 1:
+                sampler.sample_into(player.time, rig.pose)
+                continue
+            poses = sampler.sample_many([p.time for p, _ in members])
+            for i, (p, r) in enumerate(members):
+                p._sampler = sampler
+                r.pose.translations[...] = poses.translations[i]
+                r.pose.rotations[...] = poses.rotations[i]
+                r.pose.scales[...] = poses.scales[i]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from twin.animation.skeleton import Pose
 from twin.ecs.components import Camera, GlobalTransform, JointRef, Rig, Transform
 from twin.ecs.world import World
 from twin.math import compose, look_at, orthographic, perspective
@@ -13,30 +14,91 @@ class TransformSystem:
     """World matrices top-down: world(child) = world(parent) × local(child).
 
     Rig joints are computed for the whole skeleton at once, level by level, after
-    their model entity's world matrix is known."""
+    their model entity's world matrix is known. The walk order and component lookups
+    are cached until the World's structure changes; local matrices of all Transforms
+    are composed in one vectorised call a frame."""
 
     order = 100
 
-    def update(self, world: World, dt: float) -> None:
+    def __init__(self) -> None:
+        self._version = -1
+        self._plan: list[tuple] = []
+        self._locals: list[Transform] = []
+
+    def _build(self, world: World) -> None:
+        plan = []
+        locals_ = []
+        # entities hanging below a joint need their rig's joints during the walk; rigs
+        # with none are batched after it (one forward-kinematics call per skeleton)
+        needs_joints = set()
+        for e, ref in world.query(JointRef):
+            if any(not world.has(c, JointRef) for c in world.children(e)):
+                needs_joints.add(int(ref.rig))
         for e in world.walk():
             if world.has(e, JointRef):
                 continue  # filled, as a view, by its rig
+            if world.try_get(e, GlobalTransform) is None:
+                world.add(e, GlobalTransform())
+        for e in world.walk():
+            if world.has(e, JointRef):
+                continue
             local = world.try_get(e, Transform)
             parent = world.parent(e)
-            parent_world = world.try_get(parent, GlobalTransform) if parent is not None else None
-            base = parent_world.matrix if parent_world is not None else np.eye(4)
+            parent_glob = world.try_get(parent, GlobalTransform) if parent is not None else None
+            slot = -1
             if local is not None:
-                matrix = base @ compose(local.translation, local.rotation, local.scale)
-            else:
-                matrix = base
-            glob = world.try_get(e, GlobalTransform)
-            if glob is None:
-                world.add(e, GlobalTransform(matrix))
-            else:
-                glob.matrix[...] = matrix
+                slot = len(locals_)
+                locals_.append(local)
             rig = world.try_get(e, Rig)
-            if rig is not None:
-                rig.skeleton.world_matrices(rig.pose, root=matrix, out=rig.joint_world)
+            plan.append(
+                (world.get(e, GlobalTransform), slot, parent_glob, rig, int(e) in needs_joints)
+            )
+        self._plan, self._locals = plan, locals_
+        self._version = world.version
+
+    def update(self, world: World, dt: float) -> None:
+        if self._version != world.version:
+            self._build(world)
+        if self._locals:
+            local = compose(
+                np.array([t.translation for t in self._locals], dtype=float),
+                np.array([t.rotation for t in self._locals], dtype=float),
+                np.array([t.scale for t in self._locals], dtype=float),
+            )
+        identity = np.eye(4)
+        batches: dict[int, list] = {}
+        for glob, slot, parent_glob, rig, now in self._plan:
+            base = parent_glob.matrix if parent_glob is not None else identity
+            if slot >= 0:
+                np.matmul(base, local[slot], out=glob.matrix)
+            else:
+                glob.matrix[...] = base
+            if rig is None:
+                continue
+            if now:
+                rig.skeleton.world_matrices(rig.pose, root=glob.matrix, out=rig.joint_world)
+            else:
+                batches.setdefault(id(rig.skeleton), []).append((rig, glob))
+        for members in batches.values():
+            _rig_batch(members)
+
+
+def _rig_batch(members: list) -> None:
+    """Forward kinematics of many rigs of one skeleton in one vectorised call."""
+    skeleton = members[0][0].skeleton
+    if len(members) == 1:
+        rig, glob = members[0]
+        skeleton.world_matrices(rig.pose, root=glob.matrix, out=rig.joint_world)
+        return
+    pose = Pose(
+        np.stack([r.pose.translations for r, _ in members]),
+        np.stack([r.pose.rotations for r, _ in members]),
+        np.stack([r.pose.scales for r, _ in members]),
+    )
+    roots = np.stack([g.matrix for _, g in members])[:, None]
+    world = skeleton.world_matrices(pose, root=roots)
+    for i, (rig, _) in enumerate(members):
+        rig.joint_world[...] = world[i]
 
 
 class CameraSystem:

@@ -39,6 +39,7 @@ class World:
         self._systems: list[tuple[int, int, Any]] = []
         self.time = 0.0
         self.hierarchy_version = 0
+        self.version = 0  # bumped by every structural change: entities, components, parents
 
     # entities
 
@@ -46,6 +47,7 @@ class World:
         e = Entity(self._next)
         self._next += 1
         self._names[e] = name or f"entity{int(e)}"
+        self.version += 1
         self._parent[e] = None
         self._children[e] = []
         if parent is not None:
@@ -62,6 +64,7 @@ class World:
             store.pop(e, None)
         del self._names[e], self._parent[e], self._children[e]
         self.hierarchy_version += 1
+        self.version += 1
 
     def entities(self) -> list[Entity]:
         return list(self._names)
@@ -90,11 +93,13 @@ class World:
                 f"entity {self._names[e]!r} already has a {type(component).__name__} component"
             )
         store[e] = component
+        self.version += 1
         return component
 
     def replace(self, e: Entity, component: Any) -> Any:
         self._check(e)
         self._components.setdefault(type(component), {})[e] = component
+        self.version += 1
         return component
 
     def get(self, e: Entity, kind: type[T]) -> T:
@@ -114,7 +119,9 @@ class World:
     def remove(self, e: Entity, kind: type) -> Any:
         self._check(e)
         try:
-            return self._components[kind].pop(e)
+            removed = self._components[kind].pop(e)
+            self.version += 1
+            return removed
         except KeyError:
             raise EcsError(f"entity {self._names[e]!r} has no {kind.__name__} component") from None
 
@@ -149,6 +156,7 @@ class World:
         if parent is not None:
             self._children[parent].append(child)
         self.hierarchy_version += 1
+        self.version += 1
 
     def parent(self, e: Entity) -> Entity | None:
         self._check(e)
