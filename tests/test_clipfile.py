@@ -112,3 +112,12 @@ def test_failed_save_leaves_the_old_file_intact(tmp_path, monkeypatch):
         save_clip(clip, path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["keep.json"]  # no temp file left
+
+
+def test_save_keeps_the_file_mode(tmp_path, arm_skeleton):
+    path = write(tmp_path, GOOD, "shared.json")
+    path.chmod(0o644)
+    save_clip(load_clip(path), path)
+    assert path.stat().st_mode & 0o777 == 0o644
+    fresh = save_clip(load_clip(path), tmp_path / "new.json")
+    assert fresh.stat().st_mode & 0o044  # readable by others, as the umask allows

@@ -309,7 +309,7 @@ def _write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dic
     from twin.ecs import Rig, TransformSystem
     from twin.render import Ghost, Hidden
     from twin.render.headless import HeadlessRenderer, default_scene
-    from twin.render.video import Progress
+    from twin.render.video import Progress, write_frames
 
     scene = default_scene(model, clip, animate=False)
     world = scene.world
@@ -333,21 +333,22 @@ def _write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dic
 
     gif_path = out_dir / "demo.gif"
     sheet_path = out_dir / "keyframes.png"
-    frames = []
     with HeadlessRenderer(size, samples=4) as hr:
-        progress = Progress(len(rec.frame_clip_time), label="render")
-        for i, (t, measured) in enumerate(
-            zip(rec.frame_clip_time, rec.frame_measured, strict=True)
-        ):
-            pose_at(t, measured)
-            frames.append(Image.fromarray(hr.render(world)).convert("RGB"))
-            progress.update(i + 1)
-        progress.finish()
+
+        def frames():
+            for t, measured in zip(rec.frame_clip_time, rec.frame_measured, strict=True):
+                pose_at(t, measured)
+                yield hr.render(world)
+
+        count = len(rec.frame_clip_time)
+        if count:
+            progress = Progress(count, label="render")
+            write_frames(gif_path, frames(), count, fps, progress)
+            progress.finish()
         # contact sheet: the clip's keyframes, with the measured arm nearest each time
-        keys = clip.keyframe_times()
         thumbs = []
         frame_times = np.asarray(rec.frame_clip_time)
-        for t in keys:
+        for t in clip.keyframe_times():
             measured = None
             if len(frame_times):
                 k = int(np.argmin(np.abs(frame_times - t)))
@@ -357,15 +358,6 @@ def _write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dic
             img = Image.fromarray(hr.render(world)).convert("RGB")
             ImageDraw.Draw(img).text((8, 6), f"key at {t:.2f} s", fill=(20, 20, 20))
             thumbs.append(img)
-    if frames:
-        frames[0].save(
-            gif_path,
-            save_all=True,
-            append_images=frames[1:],
-            duration=int(round(1000 / fps)),
-            loop=0,
-            optimize=False,
-        )
     cols = min(4, len(thumbs))
     rows = math.ceil(len(thumbs) / cols)
     w, h = size
@@ -374,7 +366,7 @@ def _write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dic
         sheet.paste(img, ((i % cols) * w, (i // cols) * h))
     sheet.save(sheet_path)
     files = {"sheet": str(sheet_path)}
-    if frames:
+    if count:
         files["gif"] = str(gif_path)
     return files
 

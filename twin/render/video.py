@@ -93,10 +93,17 @@ def write_frames(
 def _write_gif(path, frames, fps, progress) -> int:
     from PIL import Image
 
+    # One palette for the whole animation (from the first frame), no dithering: the
+    # frames differ little, so this keeps the file small and free of flicker.
     images = []
+    palette = None
     for i, frame in enumerate(frames, start=1):
         im = Image.fromarray(np.asarray(frame[..., :3], np.uint8))
-        images.append(im.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=0))
+        if palette is None:
+            palette = im.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=0)
+            images.append(palette)
+        else:
+            images.append(im.quantize(palette=palette, dither=Image.Dither.NONE))
         if progress:
             progress.update(i)
     if not images:
