@@ -82,3 +82,14 @@ def test_recorded_arrays_have_one_row_per_cycle():
     errs = tracking_errors(rec, np.zeros((2, 2)))
     assert np.isclose(errs[0].max, 2.0) and np.isclose(errs[0].mean, 1.0)
     assert np.isclose(errs[1].max, 1.0) and errs[1].unit == "mm"
+
+
+def test_demo_opens_the_viewer_where_there_is_a_display(xvfb_display):
+    import os
+
+    r = subprocess.run(
+        [sys.executable, "-m", "twin", "demo", "--frames", "5"],
+        env={**os.environ, "DISPLAY": xvfb_display}, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "simulated servo bus" in r.stderr  # the viewer drove the simulated arm

@@ -410,6 +410,9 @@ def register(sub) -> None:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--headless", action="store_true", help="write files, open no window")
     mode.add_argument("--window", action="store_true", help="open the viewer (needs a display)")
+    p.add_argument(
+        "--frames", type=int, metavar="N", help="with the viewer: draw N frames, then exit"
+    )
     p.set_defaults(func=run)
 
 
@@ -453,4 +456,6 @@ def _run_window(args) -> int:
         argv += ["--clip", args.clip]
     if args.baud:
         argv += ["--baud", str(args.baud)]
+    if args.frames:
+        argv += ["--frames", str(args.frames)]
     return main(argv)
