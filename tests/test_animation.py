@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from twin.animation import (
     AnimationPlayer,
@@ -192,3 +194,31 @@ def test_world_matrices_follow_joint_values(arm_skeleton):
     assert np.allclose(world[4][:3, 3] - world[5][:3, 3], [0.02, 0, 0])
     many = sk.world_matrices(sk.rest_pose(3))
     assert many.shape == (3, 6, 4, 4)
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    keys=st.lists(st.tuples(st.floats(0.01, 2.0), st.floats(-170, 170)), min_size=1, max_size=8),
+    times=st.lists(st.floats(-1.0, 20.0), min_size=1, max_size=20),
+    interpolation=st.sampled_from(["slerp", "lerp", "step"]),
+)
+def test_sampled_angles_stay_between_their_keys(arm_skeleton, keys, times, interpolation):
+    """Interpolating one joint never overshoots its neighbouring keyframes."""
+    gaps, angles = zip(*keys, strict=True)
+    key_times = np.cumsum(gaps)
+    clip = Clip(
+        "p",
+        {"shoulder": Track(key_times, values=np.radians(angles), value_kind="angle")},
+        interpolation,
+    )
+    pose = ClipSampler(clip, arm_skeleton).sample_many(times)
+    assert np.allclose(np.linalg.norm(pose.rotations, axis=-1), 1.0)
+    got = np.degrees(arm_skeleton.joint_values(pose)[:, arm_skeleton.index("shoulder")])
+    t = np.clip(times, key_times[0], key_times[-1])
+    i = np.clip(np.searchsorted(key_times, t, side="right") - 1, 0, len(keys) - 1)
+    j = np.minimum(i + 1, len(keys) - 1)
+    lo = np.minimum(np.array(angles)[i], np.array(angles)[j]) - 1e-6
+    hi = np.maximum(np.array(angles)[i], np.array(angles)[j]) + 1e-6
+    assert np.all((got >= lo) & (got <= hi))
