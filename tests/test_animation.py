@@ -222,3 +222,22 @@ def test_sampled_angles_stay_between_their_keys(arm_skeleton, keys, times, inter
     lo = np.minimum(np.array(angles)[i], np.array(angles)[j]) - 1e-6
     hi = np.maximum(np.array(angles)[i], np.array(angles)[j]) + 1e-6
     assert np.all((got >= lo) & (got <= hi))
+
+
+def test_failed_edits_leave_the_clip_unchanged():
+    clip = Clip(
+        "e",
+        {
+            "a": Track([0.0, 1.0], values=[0, 1], value_kind="angle"),
+            "b": Track([1.0], values=[2], value_kind="angle"),
+            "c": Track([0.0, 1.0, 2.0], values=[0, 1, 2], value_kind="angle"),
+        },
+    )
+    before = {n: t.times.copy() for n, t in clip.tracks.items()}
+    with pytest.raises(ClipError, match="only keyframe of track 'b'"):
+        clip.delete_keyframe(1.0)
+    with pytest.raises(ClipError, match="track 'c' already has a keyframe at 2"):
+        clip.move_keyframe(1.0, 2.0)
+    assert {n: list(t.times) for n, t in clip.tracks.items()} == {
+        n: list(t) for n, t in before.items()
+    }

@@ -181,21 +181,26 @@ class Clip:
             self.set_key(joint, time, **keys)
 
     def delete_keyframe(self, time: float) -> None:
-        for joint, track in list(self.tracks.items()):
+        """Delete the keyframe at time from every track that has it (all or none)."""
+        edited = {}
+        for joint, track in self.tracks.items():
             keep = ~np.isclose(track.times, time, atol=1e-9)
             if keep.all():
                 continue
             if not keep.any():
                 raise ClipError(f"cannot delete the only keyframe of track {joint!r}")
             arrays = {c: getattr(track, c)[keep] for c in track.channels()}
-            self.tracks[joint] = track.with_arrays(track.times[keep], **arrays)
+            edited[joint] = track.with_arrays(track.times[keep], **arrays)
+        self.tracks.update(edited)
         self.touch()
 
     def move_keyframe(self, old: float, new: float) -> None:
-        """Move the keyframe at time old to time new on every track that has it."""
+        """Move the keyframe at time old to time new on every track that has it (all or
+        none)."""
         if new < 0:
             raise ClipError("keyframe times cannot be negative")
-        for joint, track in list(self.tracks.items()):
+        edited = {}
+        for joint, track in self.tracks.items():
             hit = np.flatnonzero(np.isclose(track.times, old, atol=1e-9))
             if not hit.size:
                 continue
@@ -205,7 +210,8 @@ class Clip:
             if np.any(np.diff(times[order]) <= 0):
                 raise ClipError(f"track {joint!r} already has a keyframe at {new:g} s")
             arrays = {c: getattr(track, c)[order] for c in track.channels()}
-            self.tracks[joint] = track.with_arrays(times[order], **arrays)
+            edited[joint] = track.with_arrays(times[order], **arrays)
+        self.tracks.update(edited)
         self.touch()
 
 
