@@ -14,10 +14,10 @@ from twin import __version__
 from twin.errors import TwinError
 
 COMMAND_MODULES: tuple[str, ...] = (
+    "twin.demo",
     "twin.animation.commands",
     "twin.assets.commands",
     "twin.bench.command",
-    "twin.demo",
     "twin.hardware.commands",
     "twin.hardware.sim.command",
     "twin.render.commands",
@@ -30,9 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Digital twin of a DYNAMIXEL robot arm: keyframe animation of a rigged model, "
             "GPU skinning and Phong lighting, and the same joint angles streamed to "
-            "servos (drive) or read back from them (mirror). Every command runs on "
-            "embedded defaults: the bundled OpenMANIPULATOR-X model, its default clip, "
-            "and a simulated servo bus."
+            "servos (drive) or read back from them (mirror). Defaults are embedded: the "
+            "bundled OpenMANIPULATOR-X model, its default clip and joint map; hardware "
+            "commands take --sim for a simulated servo bus instead of --port. Start with "
+            "`twin demo`."
         ),
     )
     parser.add_argument("--version", action="version", version=f"twin {__version__}")
