@@ -192,3 +192,17 @@ def test_wire_time_limit():
     assert hardware_error_words(0x01 | 0x20) == (
         "input voltage out of range, overload (the load exceeds the servo's torque)"
     )
+
+
+def test_emergency_torque_off_confirms_a_servo_that_reports_a_hardware_error(sim, bus):
+    """An input-voltage alert does not shut the servo down (not in its Shutdown bits), so its
+    torque stays on until told otherwise. If the one sync write misses it, the servo must be
+    asked and told again like any other; its alert bit does not confirm anything."""
+    from twin.hardware.sim import HW_INPUT_VOLTAGE
+
+    bus.set_torque(True)
+    sim.bus.set_hardware_error(15, HW_INPUT_VOLTAGE)
+    assert sim.bus.servo(15).torque_enabled
+    sim.bus.drop_requests(count=1)  # the sync write of Torque Enable = 0 is lost
+    assert bus.torque_off_all() == []
+    assert not any(sim.bus.servo(s).torque_enabled for s in IDS)

@@ -303,12 +303,14 @@ class DynamixelBus:
 
     # single-servo transactions
 
-    def _check(self, sid: int, result: int, error: int, what: str) -> None:
+    def _check(self, sid: int, result: int, error: int, what: str, alert: bool = True) -> None:
         if result != COMM_SUCCESS:
             reason = comm_reason(result)
             raise BusError(f"{self.servo(sid)}: {what}: {reason}", sid, reason)
         if error & ALERT_BIT:
-            raise self._alert(sid)
+            if alert:
+                raise self._alert(sid)
+            error &= ~ALERT_BIT
         if error:
             reason = status_error_words(error)
             raise BusError(f"{self.servo(sid)}: {what}: {reason}", sid, reason)
@@ -374,9 +376,10 @@ class DynamixelBus:
                         raise
             return [found[k] for k in sorted(found)]
 
-    def read(self, sid: int, address: tuple[int, int], retries: int = 1) -> int:
+    def read(self, sid: int, address: tuple[int, int], retries: int = 1, alert: bool = True) -> int:
         """One register of one servo. A lost or corrupt reply is retried (retries times);
-        a status error is not."""
+        a status error is not. With alert=False a reply with the alert bit counts as a
+        valid reply (the servo processed the instruction) instead of raising."""
         with self.lock:
             port = self._require()
             addr, size = address
@@ -388,14 +391,22 @@ class DynamixelBus:
                     raise self._io_error(exc) from None
                 if result == COMM_SUCCESS or attempt == retries:
                     break
-            self._check(sid, result, error, f"read address {addr}")
+            self._check(sid, result, error, f"read address {addr}", alert)
             if size == 4 and value >= 1 << 31:
                 value -= 1 << 32
             return int(value)
 
-    def write(self, sid: int, address: tuple[int, int], value: int, retries: int = 1) -> None:
+    def write(
+        self,
+        sid: int,
+        address: tuple[int, int],
+        value: int,
+        retries: int = 1,
+        alert: bool = True,
+    ) -> None:
         """One register of one servo, confirmed by its status reply (a lost reply is
-        retried: writing the same value twice is harmless for these registers)."""
+        retried: writing the same value twice is harmless for these registers). alert as
+        for read()."""
         with self.lock:
             port = self._require()
             addr, size = address
@@ -412,7 +423,7 @@ class DynamixelBus:
                     raise self._io_error(exc) from None
                 if result == COMM_SUCCESS or attempt == retries:
                     break
-            self._check(sid, result, error, f"write address {addr}")
+            self._check(sid, result, error, f"write address {addr}", alert)
 
     def reboot(self, sid: int) -> None:
         """Reboot one servo (clears its hardware error; torque is off afterwards)."""
@@ -530,16 +541,18 @@ class DynamixelBus:
                 port.is_using = False
             unconfirmed = []
             for sid in self.ids:
+                # a servo with a hardware error still answers (alert bit set), and one whose
+                # error is not in its Shutdown bits still has torque: it is asked like any
+                # other, and only its reply confirms it
                 try:
-                    if self.read(sid, ADDR_TORQUE_ENABLE):
-                        self.write(sid, ADDR_TORQUE_ENABLE, 0)
-                except ServoHardwareError:
-                    pass  # the reply came: the write above reached it; its error is known
+                    if not self.read(sid, ADDR_TORQUE_ENABLE, alert=False):
+                        continue
                 except BusError:
-                    try:
-                        self.write(sid, ADDR_TORQUE_ENABLE, 0)
-                    except BusError:
-                        unconfirmed.append(sid)
+                    pass
+                try:
+                    self.write(sid, ADDR_TORQUE_ENABLE, 0, alert=False)
+                except BusError:
+                    unconfirmed.append(sid)
             return unconfirmed
 
     # the control cycle: one packet each way
