@@ -259,3 +259,100 @@ def test_bundled_model_goals_match_the_clip_file_numbers(sim):
     )  # fmt: skip
     err = np.abs(goals - expected)[60:]  # after the ramp from rest
     assert err.max() <= 0.5 + 1e-6, err.max()
+
+
+def test_emergency_stop_wins_over_a_switch_to_drive_in_flight(sim):
+    """Ctrl-C or the GUI's stop while set_mode('drive') waits for the bus (here: the bus is
+    busy with another transaction): the switch must not turn torque back on afterwards,
+    even with on_exit = hold, and the state stays estop."""
+    import threading
+
+    from twin.errors import HardwareError
+
+    hw = _system(sim, load_config().replace(on_exit="hold"))
+    hw.play(load_clip())
+    errors = []
+
+    def switch():
+        try:
+            hw.set_mode("drive")
+        except HardwareError as exc:
+            errors.append(str(exc))
+
+    with hw:
+        hw.start()
+        with hw.bus.lock:  # another transaction holds the bus
+            t = threading.Thread(target=switch)
+            t.start()
+            time.sleep(0.2)  # the switch is queued on (or running in) the bus thread
+            hw.emergency_stop()
+        t.join(5.0)
+        time.sleep(0.1)
+        assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+        assert hw.state == "estop" and hw.mode == "off"
+        assert errors and "emergency stop" in errors[0]
+    assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+
+
+def test_switching_to_drive_while_driving_keeps_the_ramp(sim):
+    """The GUI's drive button pressed again mid-move (or any second set_mode('drive')):
+    streaming goes on from the goal it had, not from where the lagging servo is, so no
+    per-cycle change exceeds the velocity limit and the velocity does not drop to 0."""
+    # the stream is allowed faster than the servo can turn (XM430: ~46 rpm), so the servo lags
+    config = with_joints(load_config(), max_velocity=np.radians(720.0), max_acceleration=0.0)
+    hw = _system(sim, config, rate=200.0)
+    log = CycleLog()
+    hw.on_cycle = log
+    target = hw.skeleton.rest_pose()
+    base = hw.skeleton.index("base_yaw")
+    from twin.math import quat_from_axis_angle
+
+    target.rotations[base] = quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), np.radians(150.0))
+    with hw:
+        hw.start()
+        hw.set_pose(target)
+        hw.set_mode("drive")
+        assert wait_until(lambda: len(log.goals) >= 10)
+        hw.set_pose(target)
+        lag = hw.goal_ticks[0] - hw.present_ticks[0]
+        hw.set_mode("drive")  # again
+        n = len(log.goals)
+        assert wait_until(lambda: len(log.goals) >= n + 5)
+        goals, _, states = log.arrays()
+    assert lag > 50  # the servo is well behind the goal when the second switch comes
+    steps = np.diff(goals[:, 0])
+    bound = hw.limiter.max_step_ticks(1 / 200)[0]
+    assert np.all(steps >= 0) and np.all(steps <= bound), steps
+    assert set(states) == {"running"}
+
+
+def test_drive_refuses_to_start_from_outside_the_limits(sim):
+    """A servo left beyond its joint limit: no goal may lie outside the limits, and the
+    nearest limit is a jump at the servo's full speed when torque engages. So drive does
+    not start, says which servo, where it is and what to do, and torque stays off. A reading
+    less than one cycle's step past the limit starts at the limit."""
+    from twin.errors import HardwareError
+
+    config = load_config()
+    hi = int(config.arrays.tick_hi[0])  # base_yaw: +162°
+    sim.bus.set_position(11, hi + 100)  # 8.8° past it
+    hw = _system(sim, config, rate=200.0)
+    log = CycleLog()
+    hw.on_cycle = log
+    with hw:
+        hw.start()
+        hw.play(load_clip(), speed=0.0)
+        with pytest.raises(HardwareError) as info:
+            hw.set_mode("drive")
+        message = str(info.value)
+        assert "servo 11 (base_yaw) is at 170.8°, outside its limits -162..162°" in message
+        assert "twin mirror" in message
+        assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+        assert hw.mode == "off" and hw.state == "idle" and not log.goals
+        assert sim.bus.get(11, "Goal Position") != hi  # nothing was sent to it
+        step = int(hw.limiter.max_step_ticks(1 / 200)[0])
+        sim.bus.set_position(11, hi + step)
+        hw.set_mode("drive")
+        assert wait_until(lambda: len(log.goals) >= 3)
+        goals, _, _ = log.arrays()
+    assert goals[0, 0] <= hi and np.all(goals[:, 0] <= hi)

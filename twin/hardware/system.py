@@ -11,6 +11,11 @@ pose — and, in mirror mode, writes the measured pose into the Rig.
 One drive cycle: one GroupSyncWrite of goals, one GroupSyncRead of present
 positions. The next goals are computed while the replies are on the wire.
 
+Entering drive ramps from the present positions; a servo further outside its limits
+than one cycle's step refuses drive (HardwareError naming it), since the first goal
+would be the limit, reached at the servo's full speed. An emergency stop cancels a
+mode switch or recovery that is queued or under way.
+
 States (attribute ``state``):
   idle            not streaming (mode off)
   running         streaming (drive) or reading (mirror)
@@ -126,6 +131,7 @@ class HardwareSystem:
         self.cycle_hz = 0.0
         self.last_cycle_s = 0.0
         self.estop_unconfirmed: list[int] = []
+        self._estops = 0  # emergency stops so far: a switch begun before one is cancelled
         self.on_cycle: Callable[[HardwareSystem], None] | None = None  # tests, recorders
         self._source: _Source | None = None
         self._pose_lock = threading.Lock()
@@ -227,15 +233,20 @@ class HardwareSystem:
         """Switch to off, drive or mirror; errors (servo missing, …) raise here."""
         if mode not in MODES:
             raise HardwareError(f"unknown hardware mode {mode!r}; use one of {', '.join(MODES)}")
+        token = self._estops
         if mode == "off":
             self._call(lambda: self._enter_off(apply_exit=True))
         elif mode == "drive":
-            self._call(self._enter_drive)
+            self._call(lambda: self._enter_drive(token))
         else:
-            self._call(self._enter_mirror)
+            self._call(lambda: self._enter_mirror(token))
 
     def emergency_stop(self) -> list[int]:
-        """Torque off on every servo now (from any thread). Returns ids not confirmed."""
+        """Torque off on every servo now (from any thread). Returns ids not confirmed.
+
+        A mode switch or recovery that is queued or under way is cancelled: it raises
+        HardwareError instead of turning torque on again."""
+        self._estops += 1
         self.mode = "off"
         self.state = "estop"
         with self.bus.lock:
@@ -257,7 +268,8 @@ class HardwareSystem:
 
     def recover(self) -> None:
         """Leave fault / hardware_error (resuming the previous mode) or estop (to idle)."""
-        self._call(self._recover, timeout=15.0)
+        token = self._estops
+        self._call(lambda: self._recover(token), timeout=15.0)
 
     # ------------------------------------------------------------------ sources
 
@@ -334,39 +346,71 @@ class HardwareSystem:
 
     # ------------------------------------------------------------------ transitions
 
-    def _enter_drive(self) -> None:
+    def _not_stopped(self, token: int, what: str) -> None:
+        """Raise if an emergency stop came after the request (call with the bus lock held:
+        emergency_stop counts before it takes the lock, so it cannot slip in after this)."""
+        if self._estops != token:
+            raise HardwareError(f"{self.bus.where()}: {what} cancelled by an emergency stop")
+
+    def _enter_drive(self, token: int) -> None:
+        if self.mode == "drive" and self.state in ("running", "hold"):
+            return  # already streaming: restarting the ramp from present would jump back
         if self.joint_map is None:
             raise HardwareError("drive needs the rig's skeleton: add a Rig or pass skeleton=")
         j = self.config.joints
         bus = self.bus
         with bus.lock:
+            self._not_stopped(token, "the switch to drive")
             bus.configure(
                 profile_velocity=[x.profile_velocity for x in j],
                 profile_acceleration=[x.profile_acceleration for x in j],
             )
             present = bus.read_positions_strict()
+            self._check_inside_limits(present)
             goal = self.limiter.reset(present)
             bus.write_goals(goal)  # the goal register holds present before torque engages
+            self._not_stopped(token, "the switch to drive")
             bus.set_torque(True)
-        self.goal_ticks = goal
-        self._store_present(present, np.ones(len(j), dtype=bool))
-        self._pending = None
-        self._last_send = None
-        self.monitor.success()
-        self.fault = None
-        self.mode = "drive"
-        self.state = "running"
+            self.goal_ticks = goal
+            self._store_present(present, np.ones(len(j), dtype=bool))
+            self._pending = None
+            self._last_send = None
+            self.monitor.success()
+            self.fault = None
+            self.mode = "drive"
+            self.state = "running"
 
-    def _enter_mirror(self) -> None:
+    def _check_inside_limits(self, present: np.ndarray) -> None:
+        """Torque may engage only where the first goal is next to the servo: a servo past
+        its limit by more than one cycle's step would jump to the limit at full speed."""
+        lim = self.limiter
+        past = np.maximum(lim.lo - present, present - lim.hi)
+        far = np.flatnonzero(past > lim.max_step_ticks(self._dt(self.clock())))
+        if not len(far):
+            return
+        a = self.config.arrays
+        angles = np.degrees(a.ticks_to_angles(present))
+        parts = [
+            f"{self.bus.servo(int(a.ids[k]))} is at {angles[k]:.1f}°, outside its limits "
+            f"{np.degrees(a.min_rad[k]):g}..{np.degrees(a.max_rad[k]):g}°"
+            for k in far
+        ]
+        raise HardwareError(
+            "; ".join(parts) + f" ({self.config.describe()}). Not driving: move it inside by "
+            "hand (`twin mirror` shows the angles), or widen min_deg/max_deg in the config."
+        )
+
+    def _enter_mirror(self, token: int) -> None:
         bus = self.bus
         with bus.lock:
             bus.set_torque(False)
             present = bus.read_positions_strict()
-        self._store_present(present, np.ones(len(self.config.joints), dtype=bool))
-        self.monitor.success()
-        self.fault = None
-        self.mode = "mirror"
-        self.state = "running"
+            self._not_stopped(token, "the switch to mirror")
+            self._store_present(present, np.ones(len(self.config.joints), dtype=bool))
+            self.monitor.success()
+            self.fault = None
+            self.mode = "mirror"
+            self.state = "running"
 
     def _enter_off(self, apply_exit: bool) -> None:
         """Stop streaming; with apply_exit, torque off or hold as the config's on_exit says
@@ -385,56 +429,59 @@ class HardwareSystem:
                 except BusError:
                     pass
 
-    def _recover(self) -> None:
+    def _recover(self, token: int) -> None:
         state = self.state
         if state not in ("fault", "hardware_error", "estop"):
             return
+        # No bus lock across the whole recovery (a reboot takes a while): an emergency stop
+        # can come in between, and every step that could turn torque on checks for one.
         bus = self.bus
+        self._not_stopped(token, "recovery")
+        if not bus.is_open:
+            bus.open()
+        if state == "hardware_error":
+            for sid in self._alerted:
+                bus.reboot(sid)
+            deadline = time.monotonic() + 3.0
+            for sid in self._alerted:
+                while True:
+                    try:
+                        bus.ping(sid)
+                        break
+                    except BusError:
+                        if time.monotonic() > deadline:
+                            raise
+                        time.sleep(0.02)
+            for sid in self._alerted:
+                bits = bus.hardware_error(sid)
+                if bits:
+                    raise ServoHardwareError(
+                        f"{bus.servo(sid)}: hardware error persists after reboot: "
+                        f"{hardware_error_words(bits)}",
+                        sid,
+                        bits,
+                    )
+        try:
+            bus.check_servos([j.model_number for j in self.config.joints])
+        except (BusError, HardwareError) as exc:
+            if isinstance(exc, BusError) and exc.servo_id is None:
+                bus.close()  # reopen next time (an unplugged adapter)
+            raise
         with bus.lock:
-            if not bus.is_open:
-                bus.open()
-            if state == "hardware_error":
-                for sid in self._alerted:
-                    bus.reboot(sid)
-                deadline = time.monotonic() + 3.0
-                for sid in self._alerted:
-                    while True:
-                        try:
-                            bus.ping(sid)
-                            break
-                        except BusError:
-                            if time.monotonic() > deadline:
-                                raise
-                            time.sleep(0.02)
-                for sid in self._alerted:
-                    bits = bus.hardware_error(sid)
-                    if bits:
-                        raise ServoHardwareError(
-                            f"{bus.servo(sid)}: hardware error persists after reboot: "
-                            f"{hardware_error_words(bits)}",
-                            sid,
-                            bits,
-                        )
-            try:
-                bus.check_servos([j.model_number for j in self.config.joints])
-            except (BusError, HardwareError) as exc:
-                if isinstance(exc, BusError) and exc.servo_id is None:
-                    bus.close()  # reopen next time (an unplugged adapter)
-                raise
-        self._alerted = []
-        self.fault = None
-        self.monitor.success()
-        if state == "estop":
+            self._not_stopped(token, "recovery")
+            self._alerted = []
+            self.fault = None
+            self.monitor.success()
+            target = "off" if state == "estop" else self._resume_mode
             self.mode, self.state = "off", "idle"
-            return
-        target = self._resume_mode
-        self.mode, self.state = "off", "idle"
-        if target == "drive":
-            self._enter_drive()
-        elif target == "mirror":
-            self._enter_mirror()
+            if target == "drive":
+                self._enter_drive(token)
+            elif target == "mirror":
+                self._enter_mirror(token)
 
     def _enter_fault(self, state: str, message: str) -> None:
+        if self.state == "estop":
+            return  # a cycle that ended after an emergency stop: the stop is what happened
         self._resume_mode = self.mode
         self.state = state
         self.fault = message
