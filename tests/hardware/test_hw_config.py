@@ -82,6 +82,19 @@ def test_bad_configs_name_file_key_and_problem(tmp_path, edit, key, problem):
     assert problem in msg
 
 
+def test_limits_must_contain_a_whole_tick(tmp_path):
+    """10.0°..10.01° is ticks 2161.78..2161.89, between two ticks: any integer goal lies outside
+    the limits, so the file is refused instead of clamping to a tick past them."""
+    path = tmp_path / "arm.toml"
+    text = _mutate("min_deg = -54.0", "min_deg = 10.0").replace("max_deg = 79.2", "max_deg = 10.01")
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    msg = str(info.value)
+    assert str(path) in msg and "joints[2] (elbow).min_deg" in msg
+    assert "contain no whole tick" in msg
+
+
 def test_missing_and_empty_configs(tmp_path):
     with pytest.raises(ConfigError, match="no such config file"):
         load_config(tmp_path / "nope.toml")

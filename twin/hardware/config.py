@@ -156,7 +156,7 @@ class JointArrays:
     max_velocity: np.ndarray
     max_acceleration: np.ndarray
     ticks_per_rad: np.ndarray  # signed: direction × ticks_per_rev / 2π
-    tick_lo: np.ndarray  # integer tick limits (inside the angle limits), lo < hi
+    tick_lo: np.ndarray  # integer tick limits (inside the angle limits), lo ≤ hi
     tick_hi: np.ndarray
 
     @staticmethod
@@ -343,6 +343,9 @@ def config_from_dict(doc: dict, path: Path | None = None) -> ArmConfig:
             fail(f"{key}.min_deg", f"limits {lo}..{hi}° with zero offset {zero} and direction "
                  f"{direction} span ticks {t_lo:.0f}..{t_hi:.0f}, outside the servo's range "
                  f"{POSITION_RANGE[0]}..{POSITION_RANGE[1]}")  # fmt: skip
+        if math.ceil(t_lo - 1e-9) > math.floor(t_hi + 1e-9):
+            fail(f"{key}.min_deg", f"limits {lo}..{hi}° span ticks {t_lo:.2f}..{t_hi:.2f}, "
+                 "which contain no whole tick: every goal would lie outside them")  # fmt: skip
         joints.append(jc)
     return ArmConfig(
         path=path,
