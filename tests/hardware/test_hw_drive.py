@@ -356,3 +356,32 @@ def test_drive_refuses_to_start_from_outside_the_limits(sim):
         assert wait_until(lambda: len(log.goals) >= 3)
         goals, _, _ = log.arrays()
     assert goals[0, 0] <= hi and np.all(goals[:, 0] <= hi)
+
+
+def test_on_exit_hold_brakes_within_the_acceleration_limit(sim):
+    """Stopping mid-move with on_exit = hold: the goal must not freeze where it was (a stop
+    from full speed in one cycle); it brakes at the acceleration limit, as the watchdog
+    does, and the servo holds where that ends."""
+    from twin.math import quat_from_axis_angle
+
+    config = load_config().replace(on_exit="hold")  # 180 °/s, 900 °/s² on every joint
+    hw = _system(sim, config, rate=200.0)
+    target = hw.skeleton.rest_pose()
+    base = hw.skeleton.index("base_yaw")
+    target.rotations[base] = quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), np.radians(150.0))
+    hw.start()
+    try:
+        hw.set_pose(target)
+        hw.set_mode("drive")
+        speed = hw.limiter.max_velocity[0] - 200.0  # ticks/s, less the tick kept for rounding
+        assert wait_until(lambda: hw.limiter.velocity[0] >= 0.99 * speed, timeout=2.0)
+        hw.set_pose(target)
+        last = int(hw.goal_ticks[0])
+    finally:
+        hw.stop()
+    held = sim.bus.get(11, "Goal Position")
+    # braking from 1848 ticks/s at 10240 ticks/s² takes v²/2a ≈ 167 ticks
+    a = hw.limiter.max_acceleration[0]
+    assert held - last == pytest.approx(speed**2 / (2 * a), abs=25), (held, last)
+    assert held <= config.arrays.tick_hi[0]
+    assert all(sim.bus.servo(s).torque_enabled for s in IDS)

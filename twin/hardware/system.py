@@ -414,8 +414,12 @@ class HardwareSystem:
 
     def _enter_off(self, apply_exit: bool) -> None:
         """Stop streaming; with apply_exit, torque off or hold as the config's on_exit says
-        (also after a fault: best effort, servo by servo, then one broadcast)."""
+        (also after a fault: best effort, servo by servo, then one broadcast). Holding
+        after a stream brakes to a stop first."""
         was_on = self.mode in ("drive", "mirror") and self.state != "estop"
+        streaming = self.mode == "drive" and self.state in ("running", "hold")
+        if apply_exit and streaming and self.config.on_exit == "hold":
+            self._brake()
         self.mode = "off"
         if self.state in ("running", "hold"):
             self.state = "idle"
@@ -428,6 +432,25 @@ class HardwareSystem:
                     self.bus.torque_off_all()
                 except BusError:
                     pass
+
+    def _brake(self, limit_s: float = 2.0) -> None:
+        """Bring the goals to a stop at the acceleration limit, as the watchdog's hold does,
+        instead of freezing them mid-move (a stop from full speed in one cycle); at most
+        limit_s, and not past an emergency stop or a failed write."""
+        dt = 1.0 / self.rate_hz if self.rate_hz > 0 else 0.01
+        token = self._estops
+        end = self.clock() + limit_s
+        while np.any(self.limiter.velocity) and self.clock() < end:
+            goals = self.limiter.hold(dt)
+            with self.bus.lock:
+                if self._estops != token:
+                    return
+                try:
+                    self.bus.write_goals(goals)
+                except BusError:
+                    return
+            self.goal_ticks = goals
+            time.sleep(dt)
 
     def _recover(self, token: int) -> None:
         state = self.state
