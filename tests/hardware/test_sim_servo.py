@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from twin.hardware.sim import SimServo, model_spec
@@ -260,6 +260,9 @@ def test_other_models_differ_where_the_emanual_says():
     st.floats(50, 4000),
     st.one_of(st.just(math.inf), st.floats(100, 50000)),
 )
+# a hair from the goal, too fast to stop within that distance but inside the tolerance that
+# skips the braking step: the first segment must slow down, not speed up
+@example(2.6642118325652406e-164, -2.446201733400699e-06, 0.0, 50.0, 100.0)
 @settings(max_examples=300, deadline=None)
 def test_motion_plan_is_continuous_bounded_and_ends_at_rest_on_goal(x0, v0, goal, vmax, amax):
     if math.isinf(amax):

@@ -120,7 +120,8 @@ def plan_position(
             a1 = -amax
         else:
             vp = min(vmax, math.sqrt(amax * dist + w * w / 2))
-            a1 = amax
+            # below w only where stopping takes a hair (< 1e-9 tick) more than dist
+            a1 = amax if vp >= w else -amax
         t1 = abs(vp - w) / amax
         d1 = (vp * vp - w * w) / (2 * a1) if a1 else 0.0
         t3 = vp / amax
