@@ -104,6 +104,58 @@ def test_ctrl_c_is_an_emergency_stop(sim):
     assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
 
 
+def test_ctrl_c_during_a_scan_still_reaches_every_servo(sim):
+    """Ctrl-C lands inside an SDK transaction (here: pinging absent ids one by one), which
+    leaves the port marked busy: the emergency stop must still turn torque off."""
+    for sid in IDS:
+        sim.bus.set(sid, "Torque Enable", 1)  # e.g. left holding by an earlier on_exit = hold
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin", "scan", "--port", sim.device, "--ids", "1-252"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert wait_until(lambda: sim.bus.counts["packets"] >= 10, 20.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "emergency stop: torque off on servos 11, 12, 13, 14, 15" in err
+    assert "not confirmed" not in err
+    assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+
+
+def test_ctrl_c_while_drive_connects_still_reaches_every_servo(sim):
+    """Ctrl-C while `twin drive` checks the servos (slow replies make that take a while):
+    the port must still be open for the emergency stop."""
+    for sid in IDS:
+        sim.bus.set(sid, "Torque Enable", 1)
+    sim.bus.delay_replies(0.025)  # inside the reply timeout (2 × 16 ms + 2 ms)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin", "drive", "--port", sim.device],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert wait_until(lambda: sim.bus.counts["packets"] >= 1, 20.0, poll=0.0005)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert "driving" not in out  # it was stopped while connecting
+    assert proc.returncode == 130, err
+    assert "emergency stop: torque off on servos 11, 12, 13, 14, 15" in err
+    assert "not confirmed" not in err
+    assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+
+
 def test_mirror_prints_the_angles(sim, capsys):
     sim.bus.set_position(11, 2048 + 512)
     sim.bus.set_position(15, 2048 + 341)

@@ -532,6 +532,9 @@ class DynamixelBus:
         that still has torque on gets its own write. Returns ids not confirmed off."""
         with self.lock:
             port = self._require()
+            # a transaction cut short (Ctrl-C inside the SDK) leaves the port marked busy,
+            # and the SDK would refuse every packet of the stop
+            port.is_using = False
             group = GroupSyncWrite(port, self._ph, *ADDR_TORQUE_ENABLE)
             for sid in self.ids:
                 group.addParam(sid, [0])

@@ -170,7 +170,7 @@ class HardwareSystem:
         self.bus.open()
         try:
             self.bus.check_servos([j.model_number for j in self.config.joints])
-        except BaseException:
+        except Exception:  # not on Ctrl-C: the emergency stop that follows needs the port
             self.bus.close()
             raise
         self._stopping = False
