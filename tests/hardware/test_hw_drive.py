@@ -385,3 +385,42 @@ def test_on_exit_hold_brakes_within_the_acceleration_limit(sim):
     assert held - last == pytest.approx(speed**2 / (2 * a), abs=25), (held, last)
     assert held <= config.arrays.tick_hi[0]
     assert all(sim.bus.servo(s).torque_enabled for s in IDS)
+
+
+def test_emergency_stop_gets_through_while_drive_configures_the_servos(sim):
+    """Entering drive reads and writes each servo's settings (about 20 transactions; each
+    takes ~16 ms behind a real USB adapter). The arm may already have torque on (a recovery,
+    or holding since an earlier exit): a stop must not wait for all of that."""
+    import threading
+
+    from twin.errors import HardwareError
+
+    for sid in IDS:
+        sim.bus.set(sid, "Torque Enable", 1)
+    # a long reply timeout (2 × 50 + 2 ms), so that five slow replies fit one sync read
+    hw = HardwareSystem(load_config(), omx_skeleton(), port=sim.device, latency_ms=50)
+    hw.play(load_clip())
+    errors = []
+
+    def switch():
+        try:
+            hw.set_mode("drive")
+        except HardwareError as exc:
+            errors.append(str(exc))
+
+    with hw:
+        hw.start()
+        sim.bus.delay_replies(0.015)
+        n = sim.bus.counts["packets"]
+        t = threading.Thread(target=switch)
+        t.start()
+        assert wait_until(lambda: sim.bus.counts["packets"] >= n + 2)  # configuring
+        t0 = time.perf_counter()
+        assert hw.emergency_stop() == []
+        elapsed = time.perf_counter() - t0
+        t.join(10.0)
+        assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+        assert hw.state == "estop" and errors and "emergency stop" in errors[0]
+    # the stop itself (a sync write, five confirming reads of 15 ms) and the one servo's
+    # settings it waits for: ~0.17 s; waiting for the whole switch took ~0.6 s
+    assert elapsed < 0.35, elapsed

@@ -17,7 +17,7 @@ import errno
 import termios
 import threading
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -496,13 +496,18 @@ class DynamixelBus:
         operating_mode: int = POSITION_MODE,
         profile_velocity: Sequence[float] | None = None,
         profile_acceleration: Sequence[float] | None = None,
+        cancelled: Callable[[], bool] | None = None,
     ) -> None:
         """Return delay 0, operating mode, profiles (rad/s, rad/s²; 0 = off).
 
         EEPROM values are written only where they differ, turning that servo's torque
-        off first (EEPROM is writable only with torque off, as on the real servo)."""
-        with self.lock:
-            for k, sid in enumerate(self.ids):
+        off first (EEPROM is writable only with torque off, as on the real servo). The
+        lock is taken servo by servo, and before each servo cancelled() (when given) may
+        end it early: an emergency stop from another thread need not wait for all of it."""
+        for k, sid in enumerate(self.ids):
+            if cancelled is not None and cancelled():
+                return
+            with self.lock:
                 delay = self.read(sid, ADDR_RETURN_DELAY)
                 mode = self.read(sid, ADDR_OPERATING_MODE)
                 if delay != 0 or mode != operating_mode:

@@ -359,12 +359,16 @@ class HardwareSystem:
             raise HardwareError("drive needs the rig's skeleton: add a Rig or pass skeleton=")
         j = self.config.joints
         bus = self.bus
+        self._not_stopped(token, "the switch to drive")
+        # servo by servo, each under the bus lock, ending early after an emergency stop
+        # (which then takes the lock: a waiting thread would not get it in between)
+        bus.configure(
+            profile_velocity=[x.profile_velocity for x in j],
+            profile_acceleration=[x.profile_acceleration for x in j],
+            cancelled=lambda: self._estops != token,
+        )
         with bus.lock:
             self._not_stopped(token, "the switch to drive")
-            bus.configure(
-                profile_velocity=[x.profile_velocity for x in j],
-                profile_acceleration=[x.profile_acceleration for x in j],
-            )
             present = bus.read_positions_strict()
             self._check_inside_limits(present)
             goal = self.limiter.reset(present)
