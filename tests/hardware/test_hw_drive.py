@@ -424,3 +424,31 @@ def test_emergency_stop_gets_through_while_drive_configures_the_servos(sim):
     # the stop itself (a sync write, five confirming reads of 15 ms) and the one servo's
     # settings it waits for: ~0.17 s; waiting for the whole switch took ~0.6 s
     assert elapsed < 0.35, elapsed
+
+
+def test_a_failed_torque_on_leaves_no_servo_holding():
+    """Torque-on goes servo by servo; when one refuses (here servo 13 answers 'result fail'),
+    drive does not start, and the servos already switched on must not stay on: the exit
+    would not turn them off (on_exit = torque_off), since drive never began."""
+    from twin.errors import HardwareError
+    from twin.hardware.sim import SimServo
+    from twin.hardware.sim import protocol as p
+
+    class RefusesTorque(SimServo):
+        def check_write(self, address, data):
+            if address <= 64 < address + len(data) and data[64 - address] == 1:
+                return p.ERR_RESULT_FAIL
+            return super().check_write(address, data)
+
+    bus = make_bus([11, 12, 14, 15])
+    bus.add(RefusesTorque(13, clock=bus.clock))
+    with SimBusServer(bus) as sim:
+        hw = _system(sim)
+        with hw:
+            hw.start()
+            hw.play(load_clip())
+            with pytest.raises(HardwareError, match=r"servo 13 \(elbow\).*result fail"):
+                hw.set_mode("drive")
+            assert hw.mode == "off" and hw.state == "idle"
+            assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+        assert not any(sim.bus.servo(s).torque_enabled for s in IDS)

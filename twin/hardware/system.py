@@ -374,7 +374,17 @@ class HardwareSystem:
             goal = self.limiter.reset(present)
             bus.write_goals(goal)  # the goal register holds present before torque engages
             self._not_stopped(token, "the switch to drive")
-            bus.set_torque(True)
+            try:
+                bus.set_torque(True)
+            except BusError:
+                # the servos switched on before the one that failed hold where they are; the
+                # exit would not turn them off (drive never began), so on_exit applies now
+                if self.config.on_exit == "torque_off":
+                    try:
+                        bus.torque_off_all()
+                    except BusError:
+                        pass
+                raise
             self.goal_ticks = goal
             self._store_present(present, np.ones(len(j), dtype=bool))
             self._pending = None
