@@ -206,3 +206,13 @@ def test_emergency_torque_off_confirms_a_servo_that_reports_a_hardware_error(sim
     sim.bus.drop_requests(count=1)  # the sync write of Torque Enable = 0 is lost
     assert bus.torque_off_all() == []
     assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+
+
+def test_a_path_that_is_not_a_serial_device_is_named_so(tmp_path):
+    path = tmp_path / "notes.txt"
+    path.write_text("not a tty")
+    with pytest.raises(HardwareError) as info:
+        DynamixelBus(str(path), 1_000_000, IDS).open()
+    assert str(info.value).startswith(f"port {path}: not a serial device")
+    with pytest.raises(HardwareError, match=f"port {tmp_path}: is a directory"):
+        DynamixelBus(str(tmp_path), 1_000_000, IDS).open()

@@ -255,9 +255,13 @@ class DynamixelBus:
             return self
 
     def _open_error(self, exc: Exception) -> HardwareError:
-        code = getattr(exc, "errno", None)
-        if code is None and exc.args and isinstance(exc.args[0], int):
-            code = exc.args[0]
+        code = None
+        cause: BaseException | None = exc
+        while cause is not None and code is None:  # pyserial wraps termios errors
+            code = getattr(cause, "errno", None)
+            if code is None and cause.args and isinstance(cause.args[0], int):
+                code = cause.args[0]
+            cause = cause.__cause__ or cause.__context__
         if code == errno.ENOENT:
             return HardwareError(
                 f"port {self.port_name}: no such device. Is the USB adapter (U2D2) plugged in? "
@@ -272,6 +276,13 @@ class DynamixelBus:
             )
         if code == errno.EBUSY:
             return HardwareError(f"port {self.port_name}: busy; another program has it open")
+        if code == errno.ENOTTY:
+            return HardwareError(
+                f"port {self.port_name}: not a serial device (a plain file?). Name the USB "
+                "adapter's device, e.g. /dev/ttyUSB0, or use --sim for the simulated bus."
+            )
+        if code == errno.EISDIR:
+            return HardwareError(f"port {self.port_name}: is a directory, not a serial device")
         return HardwareError(f"port {self.port_name}: cannot open: {exc}")
 
     def close(self) -> None:
