@@ -584,28 +584,28 @@ class DynamixelBus:
             gsw = self._gsw
             for sid, row in zip(self.ids, data, strict=True):
                 gsw.changeParam(sid, row)
-            try:
-                result = gsw.txPacket()
-            except _IO_ERRORS as exc:
-                raise self._io_error(exc) from None
-            finally:
+            self._group(port, gsw.txPacket, "sync write of goals")
+
+    def _group(self, port: _Port, transaction, what: str, replies_follow: bool = False) -> None:
+        """One group transaction of the whole bus (call with the lock held); a failure is a
+        BusError of the bus (servo_id None) saying what failed. With replies_follow the port
+        stays in use on success: receive_positions collects the replies and releases it."""
+        try:
+            result = transaction()
+        except _IO_ERRORS as exc:
+            raise self._io_error(exc) from None
+        finally:
+            if not replies_follow:
                 port.is_using = False
-            if result != COMM_SUCCESS:
-                reason = comm_reason(result)
-                raise BusError(f"{self.where()}: sync write of goals: {reason}", None, reason)
+        if result != COMM_SUCCESS:
+            port.is_using = False
+            reason = comm_reason(result)
+            raise BusError(f"{self.where()}: {what}: {reason}", None, reason)
 
     def request_positions(self) -> None:
         """Send the GroupSyncRead request for present positions (replies follow)."""
         with self.lock:
-            port = self._require()
-            try:
-                result = self._gsr.txPacket()
-            except _IO_ERRORS as exc:
-                raise self._io_error(exc) from None
-            if result != COMM_SUCCESS:
-                port.is_using = False
-                reason = comm_reason(result)
-                raise BusError(f"{self.where()}: sync read request: {reason}", None, reason)
+            self._group(self._require(), self._gsr.txPacket, "sync read request", True)
 
     def receive_positions(self) -> ReadResult:
         """Collect the status replies of the request sent by request_positions.
@@ -680,15 +680,7 @@ class DynamixelBus:
             group = GroupSyncRead(port, self._ph, *address)
             for sid in self.ids:
                 group.addParam(sid)
-            try:
-                result = group.txRxPacket()
-            except _IO_ERRORS as exc:
-                raise self._io_error(exc) from None
-            finally:
-                port.is_using = False
-            if result != COMM_SUCCESS:
-                reason = comm_reason(result)
-                raise BusError(f"{self.where()}: sync read of address {address[0]}: {reason}")
+            self._group(port, group.txRxPacket, f"sync read of address {address[0]}")
             return {sid: int(group.getData(sid, *address)) for sid in self.ids}
 
 

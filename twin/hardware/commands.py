@@ -102,68 +102,76 @@ def _fmt_values(names, types, values) -> str:
 # ---------------------------------------------------------------------- registration
 
 
+def _verb(sub, name: str, func, help: str, description: str) -> argparse.ArgumentParser:
+    """A subcommand with the bus arguments, running func."""
+    p = sub.add_parser(name, help=help, description=description)
+    add_bus_arguments(p)
+    p.set_defaults(func=func)
+    return p
+
+
 def register(sub) -> None:
-    p = sub.add_parser(
+    p = _verb(
+        sub,
         "scan",
+        run_scan,
         help="list the servos that answer on a port",
         description="Ping the servos on the bus (a broadcast ping, then each one) and list "
         "id, model name and number, firmware, and the joint the config maps to each.",
     )
-    add_bus_arguments(p)
     p.add_argument("--ids", help="ids to ping one by one, e.g. 1-20,100 (default: broadcast)")
-    p.set_defaults(func=run_scan)
 
-    p = sub.add_parser(
+    p = _verb(
+        sub,
         "drive",
+        run_drive,
         help="stream a clip to the arm",
         description="Play a clip and stream its joint angles to the servos at a fixed rate "
         "(one sync write of goals and one sync read of present positions per cycle), "
         "limited to the config's joint limits, velocities and accelerations. Loops until "
         "Ctrl-C (an emergency stop: torque off) or --duration.",
     )
-    add_bus_arguments(p)
     p.add_argument("--clip", type=Path, metavar="FILE", help="clip JSON (default: wave.json)")
     p.add_argument(
         "--rate", type=float, metavar="HZ", help="bus cycles per second (0 = as fast as possible)"
     )
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
-    p.set_defaults(func=run_drive)
 
-    p = sub.add_parser(
+    p = _verb(
+        sub,
         "mirror",
+        run_mirror,
         help="show the arm's joint angles as you move it by hand",
         description="Torque off; read the servos' present positions at the bus rate, pose "
         "the rig from them and print the joint angles.",
     )
-    add_bus_arguments(p)
     p.add_argument("--rate", type=float, metavar="HZ", help="bus cycles per second")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
-    p.set_defaults(func=run_mirror)
 
-    p = sub.add_parser(
+    p = _verb(
+        sub,
         "record",
+        run_record,
         help="record a clip by moving the arm by hand",
         description="Torque off; move the arm by hand. Each Enter captures the present pose "
         "as a keyframe (--spacing seconds apart); q (or the end of input) saves the clip.",
     )
-    add_bus_arguments(p)
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="clip JSON to write")
     p.add_argument(
         "--spacing", type=float, default=1.0, metavar="S", help="seconds between keyframes"
     )
     p.add_argument("--name", help="clip name (default: the file name)")
-    p.set_defaults(func=run_record)
 
-    p = sub.add_parser(
+    p = _verb(
+        sub,
         "calibrate",
+        run_calibrate,
         help="store the arm's present pose as its zero (rest) pose in the config",
         description="Put the arm in the model's rest pose, then this writes each servo's "
         "present position as the joint's zero_offset_ticks into the config file (only "
         "those lines change; the old file is kept as <file>.bak).",
     )
-    add_bus_arguments(p)
     p.add_argument("--yes", action="store_true", help="do not wait for Enter")
-    p.set_defaults(func=run_calibrate)
 
 
 # ---------------------------------------------------------------------- verbs
@@ -186,19 +194,19 @@ def _parse_ids(text: str) -> list[int]:
     return sorted(ids)
 
 
-def run_scan(args) -> int:
+def _bus(config, device, baud):
     from twin.hardware.bus import DynamixelBus
 
+    return DynamixelBus(
+        device, baud, config.servo_ids, names=config.joint_names, latency_ms=config.latency_timer_ms
+    )
+
+
+def run_scan(args) -> int:
     config = load_config(args.config)
     ids = _parse_ids(args.ids) if args.ids else None
     with serial_port(args, config) as (device, baud):
-        bus = DynamixelBus(
-            device,
-            baud,
-            config.servo_ids,
-            names=config.joint_names,
-            latency_ms=config.latency_timer_ms,
-        )
+        bus = _bus(config, device, baud)
         with bus:
             try:
                 found = bus.scan(ids)
@@ -259,20 +267,13 @@ def run_drive(args) -> int:
     if args.rate is not None and args.rate < 0:
         raise HardwareError("--rate must be ≥ 0 (0 = as fast as possible)")
     world, _ = _world_with_rig(skeleton, clip)
-    with serial_port(args, config) as (device, baud):
-        hw = _system(config, device, baud, args.rate)
-        world.add_system(hw)
-        try:
-            hw.start()
-            world.update(0.0)
-            hw.set_mode("drive")
-            rate = "as fast as possible" if hw.rate_hz == 0 else f"{hw.rate_hz:g} Hz"
-            print(f"driving {clip.name!r} on {hw.bus.where()} at {rate}; Ctrl-C stops", flush=True)
-            status = _loop(args, hw, world, _drive_status)
-        except KeyboardInterrupt:
-            return _emergency(hw)
-        finally:
-            hw.stop()
+
+    def banner(hw) -> str:
+        rate = "as fast as possible" if hw.rate_hz == 0 else f"{hw.rate_hz:g} Hz"
+        return f"driving {clip.name!r} on {hw.bus.where()} at {rate}; Ctrl-C stops"
+
+    status, hw = _stream(args, config, world, "drive", banner, _drive_status)
+    if status != 130:
         print(
             f"done: {hw.cycles} cycles ({hw.cycle_hz:.1f} Hz); torque "
             + ("off" if config.on_exit == "torque_off" else "holding"),
@@ -295,6 +296,24 @@ def _mirror_status(hw) -> str:
     if values is None:
         return "no reading yet"
     return _fmt_values(hw.joint_names, hw.joint_map.types, values)
+
+
+def _stream(args, config, world, mode, banner, status):
+    """A HardwareSystem on world's rig in mode, frames until --duration, a fault (status 1)
+    or Ctrl-C (an emergency stop, 130), then stopped (on_exit). Returns (status, system)."""
+    with serial_port(args, config) as (device, baud):
+        hw = _system(config, device, baud, args.rate)
+        world.add_system(hw)
+        try:
+            hw.start()
+            world.update(0.0)
+            hw.set_mode(mode)
+            print(banner(hw), flush=True)
+            return _loop(args, hw, world, status), hw
+        except KeyboardInterrupt:
+            return _emergency(hw), hw
+        finally:
+            hw.stop()
 
 
 def _loop(args, hw, world, status) -> int:
@@ -320,20 +339,13 @@ def run_mirror(args) -> int:
     config = load_config(args.config)
     skeleton = _skeleton()
     world, _ = _world_with_rig(skeleton)
-    with serial_port(args, config) as (device, baud):
-        hw = _system(config, device, baud, args.rate)
-        world.add_system(hw)
-        try:
-            hw.start()
-            world.update(0.0)
-            hw.set_mode("mirror")
-            print(f"mirroring {hw.bus.where()} (torque off: move the arm by hand)", flush=True)
-            status = _loop(args, hw, world, _mirror_status)
-            print(_mirror_status(hw), flush=True)
-        except KeyboardInterrupt:
-            return _emergency(hw)
-        finally:
-            hw.stop()
+
+    def banner(hw) -> str:
+        return f"mirroring {hw.bus.where()} (torque off: move the arm by hand)"
+
+    status, hw = _stream(args, config, world, "mirror", banner, _mirror_status)
+    if status != 130:
+        print(_mirror_status(hw), flush=True)
     return status
 
 
@@ -397,15 +409,11 @@ def run_record(args) -> int:
 
 
 def run_calibrate(args) -> int:
-    from twin.hardware.bus import DynamixelBus
-
     config = load_config(args.config)
     if config.path is None:
         raise HardwareError("calibrate needs a config file to write")
     with serial_port(args, config) as (device, baud):
-        bus = DynamixelBus(
-            device, baud, config.servo_ids, config.joint_names, config.latency_timer_ms
-        )
+        bus = _bus(config, device, baud)
         with bus:
             try:
                 bus.check_servos([j.model_number for j in config.joints])

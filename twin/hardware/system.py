@@ -615,8 +615,7 @@ class HardwareSystem:
             try:
                 bus.write_goals(goals)
             except BusError as exc:
-                # _pending stays: the same goal is sent again next cycle
-                self._comm_failure({bus.servo(exc.servo_id): exc.reason})
+                self._bus_failure(exc)  # _pending stays: the same goal is sent again next cycle
                 return
             self.goal_ticks = goals
             self.animation_time = at
@@ -625,7 +624,7 @@ class HardwareSystem:
                 bus.request_positions()
             except BusError as exc:
                 self._pending = None
-                self._comm_failure({bus.servo(exc.servo_id): exc.reason})
+                self._bus_failure(exc)
                 return
             # the replies are on the wire: compute the next goals meanwhile
             if t_next is None:
@@ -634,7 +633,7 @@ class HardwareSystem:
             try:
                 res = bus.receive_positions()
             except BusError as exc:
-                self._comm_failure({bus.servo(exc.servo_id): exc.reason})
+                self._bus_failure(exc)
                 return
         self._store_present(res.ticks, res.ok)
         err = (goals - res.ticks) / self.config.arrays.ticks_per_rad
@@ -649,7 +648,7 @@ class HardwareSystem:
             try:
                 res = bus.read_positions()
             except BusError as exc:
-                self._comm_failure({bus.servo(exc.servo_id): exc.reason})
+                self._bus_failure(exc)
                 return
         self._store_present(res.ticks, res.ok)
         self._check_result(res)
@@ -661,6 +660,9 @@ class HardwareSystem:
             self._comm_failure({self.bus.servo(s): why for s, why in res.reasons.items()})
         else:
             self.monitor.success()
+
+    def _bus_failure(self, exc: BusError) -> None:
+        self._comm_failure({self.bus.servo(exc.servo_id): exc.reason})
 
     def _comm_failure(self, who_reasons: dict[str, str]) -> None:
         if len(who_reasons) == len(self.config.joints) and len(set(who_reasons.values())) == 1:
