@@ -29,13 +29,14 @@ import numpy as np
 from twin.animation.clip import INTERPOLATIONS, Clip, ClipError, Track
 from twin.errors import ConfigError
 from twin.fileio import atomic_write_text
+from twin.paths import data_path
 
 FORMAT = "twin-clip"
 VERSION = 1
 UNITS = {"time": "s", "angle": "deg", "length": "m"}
 _TRACK_KEYS = {"times", "angle", "position", "rotation", "translation", "scale", "interpolation"}
 
-CLIPS_DIR = Path(__file__).resolve().parents[2] / "config" / "clips"
+CLIPS_DIR = data_path("config", "clips")
 
 
 def default_clip_path() -> Path:

@@ -52,6 +52,7 @@ from twin.assets.assimp_lib import Assimp, assimp
 from twin.assets.model import MAX_INFLUENCES, MAX_JOINTS, Material, Model, SkinnedMesh
 from twin.errors import ModelError
 from twin.math import DecomposeError, compose, decompose, quat_normalize, slerp
+from twin.paths import data_path
 
 # aiProcess flags (postprocess.h)
 TRIANGULATE = 0x8
@@ -96,7 +97,7 @@ _QKEY = np.dtype(
 
 def default_model_path() -> Path:
     """The bundled OpenMANIPULATOR-X model (models/openmanipulator_x.gltf)."""
-    return Path(__file__).resolve().parents[2] / "models" / "openmanipulator_x.gltf"
+    return data_path("models", "openmanipulator_x.gltf")
 
 
 def load_model(path=None, *, name: str | None = None) -> Model:

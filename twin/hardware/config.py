@@ -20,8 +20,9 @@ import numpy as np
 
 from twin.errors import ConfigError
 from twin.fileio import atomic_write_text
+from twin.paths import data_path
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+CONFIG_DIR = data_path("config")
 
 # X-series servos (Protocol 2.0): model name -> model number. All share the control
 # table addresses this package uses and 4096 ticks a turn (0..4095 in position mode).

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from twin.errors import RenderError
+from twin.paths import data_path
 
-SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
+SHADER_DIR = data_path("shaders")
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*$')
 # Mesa: "0:12(5): error", NVIDIA: "0(12) : error", some drivers: "ERROR: 0:12: ..."
