@@ -253,6 +253,15 @@ def test_other_models_differ_where_the_emanual_says():
         SimServo(3, "XL330-M288", baudrate=4_500_000)
 
 
+def test_servo_ids_outside_the_protocol_range_are_refused():
+    """Protocol 2.0 ids are 0..252 (253-255 are reserved; 254 is broadcast): a test bus of
+    id 300 must not quietly become a servo with id 255."""
+    with pytest.raises(ct.ControlTableError, match=r"servo id 300: must be 0\.\.252"):
+        SimServo(300)
+    with pytest.raises(ct.ControlTableError, match="servo id 254"):
+        SimServo(254)
+
+
 @given(
     st.floats(-5000, 5000),
     st.floats(-4000, 4000),

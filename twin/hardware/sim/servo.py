@@ -157,6 +157,10 @@ class SimServo:
         clock: Clock | None = None,
         reboot_time_s: float = 0.05,
     ):
+        if not 0 <= servo_id <= 252:
+            raise ct.ControlTableError(
+                f"servo id {servo_id}: must be 0..252 (253-255 are reserved in Protocol 2.0)"
+            )
         self.spec = ct.model_spec(model)
         self._clock = clock or time.perf_counter
         self.reboot_time_s = reboot_time_s
