@@ -149,3 +149,17 @@ def test_torque_goes_off_on_exit_after_a_fault(sim):
     assert all(sim.bus.servo(s).torque_enabled for s in (11, 12, 13, 15))
     hw.stop()
     assert not any(sim.bus.servo(s).torque_enabled for s in (11, 12, 13, 15))
+
+
+def test_an_internal_error_mid_cycle_is_a_fault_that_recovers(hw, sim):
+    """An unexpected error while the replies of a cycle are on the wire (here: a pose whose
+    arrays hold None) is reported as a fault, and must not leave the port marked busy with
+    unread replies: recovery pings the servos like after any other fault."""
+    bad = hw.skeleton.rest_pose()
+    bad.rotations = bad.rotations.astype(object)
+    bad.rotations[1, 0] = None
+    hw.set_pose(bad)
+    assert wait_until(lambda: hw.state == "fault")
+    assert "internal error in the bus loop" in hw.fault and "TypeError" in hw.fault
+    hw.play(load_clip())
+    _recovers(hw, sim)

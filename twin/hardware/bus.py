@@ -294,6 +294,22 @@ class DynamixelBus:
                     pass
             self._port = None
 
+    def release(self) -> None:
+        """Forget a transaction cut short by an exception: the SDK's busy flag and any
+        replies still arriving (the SDK would refuse every later packet as 'port busy')."""
+        with self.lock:
+            if self._port is None:
+                return
+            port = self._port
+            port.is_using = False
+            # let replies still on the wire arrive (the SDK's own reply timeout), drop them
+            wire_ms = port.tx_time_per_byte * STATUS_REPLY_BYTES * len(self.ids)
+            time.sleep(min(wire_ms + 2.0 * self.latency_ms + 2.0, 100.0) / 1000.0)
+            try:
+                port.clearPort()
+            except _IO_ERRORS:
+                pass
+
     def __enter__(self) -> DynamixelBus:
         return self.open()
 

@@ -399,7 +399,8 @@ class HardwareSystem:
         its limit by more than one cycle's step would jump to the limit at full speed."""
         lim = self.limiter
         past = np.maximum(lim.lo - present, present - lim.hi)
-        far = np.flatnonzero(past > lim.max_step_ticks(self._dt(self.clock())))
+        first_dt = 1.0 / self.rate_hz if self.rate_hz > 0 else 1e-3  # _dt() of a first send
+        far = np.flatnonzero(past > lim.max_step_ticks(first_dt))
         if not len(far):
             return
         a = self.config.arrays
@@ -548,6 +549,7 @@ class HardwareSystem:
                 else:
                     self._mirror_cycle()
             except Exception as exc:  # never let the thread die: report it as a fault
+                self.bus.release()  # the cycle may have left replies unread
                 self._enter_fault("fault", f"internal error in the bus loop: {exc!r}")
             end = self.clock()
             self.last_cycle_s = end - start
