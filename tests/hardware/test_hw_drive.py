@@ -452,3 +452,16 @@ def test_a_failed_torque_on_leaves_no_servo_holding():
             assert hw.mode == "off" and hw.state == "idle"
             assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
         assert not any(sim.bus.servo(s).torque_enabled for s in IDS)
+
+
+def test_play_refuses_a_clip_for_other_joints_at_once(sim):
+    """A clip the model cannot play would make every cycle hold, silently, with the state
+    still 'running': play() says so instead."""
+    from twin.animation.clip import Clip, Track
+    from twin.errors import TwinError
+
+    track = Track(np.array([0.0, 1.0]), values=np.array([0.0, 1.0]), value_kind="angle")
+    clip = Clip("nose", {"nose": track})
+    hw = _system(sim)
+    with pytest.raises(TwinError, match="nose"):
+        hw.play(clip)

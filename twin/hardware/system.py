@@ -274,7 +274,10 @@ class HardwareSystem:
     # ------------------------------------------------------------------ sources
 
     def play(self, clip: Clip, playhead: float = 0.0, speed: float = 1.0, loop: str = "repeat"):
-        """Drive a clip directly by clock time (no ECS needed; no watchdog)."""
+        """Drive a clip directly by clock time (no ECS needed; no watchdog). A clip the
+        rig cannot play (other joints) raises here, not as a silent hold in every cycle."""
+        if self._drive_skeleton is not None:
+            sampler_for(clip, self._drive_skeleton, None)
         self._source = _Source(self.clock(), clip, playhead, speed, True, loop, expires=False)
 
     def set_pose(self, pose: Pose) -> None:
