@@ -93,3 +93,20 @@ def test_view_sim_command_runs_and_exits(xvfb_display, tmp_path):
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert shot.stat().st_size > 0 and "simulated servo bus" in r.stderr
+
+
+def test_a_refused_hardware_action_is_a_message_not_a_crash(xvfb_display, sim):
+    config, s = sim
+    scene, hw, viewer = _viewer(xvfb_display, config, s.device, "drive")
+    try:
+        viewer.controller.emergency_stop()
+        assert hw.state == "estop"
+        s.bus.set_position(12, 2048 + 1900)  # shoulder pushed far past its +90° limit
+        viewer.controller.set_hardware_mode("drive")
+        assert "hardware:" in viewer.controller.message
+        assert "shoulder" in viewer.controller.message  # drive refuses, naming the servo
+        assert hw.state == "estop"
+        viewer.step(1 / 30)  # the viewer goes on
+    finally:
+        viewer.close()
+        hw.stop()

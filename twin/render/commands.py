@@ -325,7 +325,8 @@ def _view(args, config=None, device=None, baud=None, mode=None) -> int:
 
 def _attach_hardware(scene, config, device, baud, mode):
     """A HardwareSystem on the scene's rig; in drive mode a ghost rig shows the pose read
-    back from the servos. Returns the started system."""
+    back from the servos. Returns the started system; if starting fails (or Ctrl-C), the
+    servos are stopped before the error goes on."""
     from twin.assets import spawn_model
     from twin.hardware.ghost import MeasuredPoseSystem
     from twin.hardware.system import HardwareSystem
@@ -338,9 +339,17 @@ def _attach_hardware(scene, config, device, baud, mode):
         ghost = spawn_model(world, scene.model, name="measured arm")
         world.add(ghost, Ghost())
         world.add_system(MeasuredPoseSystem(hw, ghost))
-    hw.start()
-    world.update(0.0)
-    hw.set_mode(mode)
+    try:
+        hw.start()
+        world.update(0.0)
+        hw.set_mode(mode)
+    except KeyboardInterrupt:
+        hw.emergency_stop()
+        hw.stop()
+        raise
+    except BaseException:
+        hw.stop()
+        raise
     return hw
 
 

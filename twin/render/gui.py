@@ -442,12 +442,23 @@ class ViewerController:
 
     def recover_hardware(self) -> None:
         if self.hardware is not None:
-            self.hardware.recover()
-            self.message = f"hardware: {self.hardware.state}"
+            self._hardware_call(self.hardware.recover)
 
     def set_hardware_mode(self, mode: str) -> None:
         if self.hardware is not None:
-            self.hardware.set_mode(mode)
+            self._hardware_call(lambda: self.hardware.set_mode(mode))
+
+    def _hardware_call(self, action) -> None:
+        """Run a hardware action; a refusal (servo outside its limits, cancelled by an
+        emergency stop, ...) becomes the GUI's message instead of closing the viewer."""
+        from twin.errors import TwinError
+
+        try:
+            action()
+        except TwinError as exc:
+            self.message = f"hardware: {exc}"
+            return
+        self.message = f"hardware: {self.hardware.mode}, {self.hardware.state}"
 
     def hardware_lines(self) -> list[str]:
         hw = self.hardware
