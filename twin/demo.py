@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import TwinError
+from twin.fileio import atomic_write_text
 
 
 @dataclass
@@ -177,8 +178,6 @@ def run_demo(
         **hw_summary,
     )
     report_path = out_dir / "report.json"
-    from twin.fileio import atomic_write_text
-
     report.files["report"] = str(report_path)
     atomic_write_text(report_path, json.dumps(report.to_json(), indent=2) + "\n")
     return report
@@ -187,14 +186,13 @@ def run_demo(
 def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
     """Run the ECS (animation + hardware + transforms) in real time; record."""
     from twin.animation import AnimationPlayer, AnimationSystem
+    from twin.assets import spawn_model
     from twin.ecs import TransformSystem, World
     from twin.hardware.system import HardwareSystem
 
     world = World()
     world.add_system(AnimationSystem())
     world.add_system(TransformSystem())
-    from twin.assets import spawn_model
-
     arm = spawn_model(world, model, name="commanded arm")
     player = world.add(arm, AnimationPlayer(clip, loop="repeat", playing=False))
     hw = HardwareSystem(
