@@ -127,3 +127,17 @@ def test_readme_command_runs(command, tmp_path_factory, request):
     for name in OUTPUTS:
         if name in command and "--out" in command:
             assert (tmp / name).stat().st_size > 0
+
+
+def test_readme_clip_example_is_a_valid_clip():
+    import json
+
+    from twin.animation import ClipSampler
+    from twin.animation.clipfile import clip_from_dict
+    from twin.assets import load_model
+
+    block = re.search(r"```json\n(.*?)```", README.read_text(encoding="utf-8"), flags=re.S)
+    clip = clip_from_dict(json.loads(block.group(1)), "README.md")
+    skeleton = load_model().skeleton
+    values = skeleton.joint_values(ClipSampler(clip, skeleton).sample(1.5))
+    assert abs(values[skeleton.index("shoulder")] - 0.6108652) < 1e-6  # 35°
