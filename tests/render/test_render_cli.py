@@ -118,3 +118,33 @@ def test_view_without_a_display_is_a_clear_error():
     assert proc.returncode == 1
     assert "display" in proc.stderr and "twin render" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--time", "0", "--eye", "0,2,0", "--target", "0,0,0"], "parallel to the view"),
+        (["--time", "0", "--up", "0,0,0"], "--up"),
+        (["--time", "0", "--pitch", "90"], "--pitch"),
+        (["--start", "nan", "--end", "1", "--out", "a.gif"], "not a finite number"),
+        (["--start", "0", "--end", "inf", "--out", "a.gif"], "not a finite number"),
+        (["--time", "nan"], "not a finite number"),
+        (["--time", "0", "--yaw", "nan"], "not a finite number"),
+        (["--time", "0", "--fov", "200"], "--fov"),
+        (["--start", "0", "--end", "1e6", "--out", "a.gif"], "frames"),
+    ],
+)
+def test_camera_and_time_errors_are_clear(tmp_path, capsys, monkeypatch, args, message):
+    """Degenerate cameras and non-finite or huge times are user errors, not tracebacks."""
+    monkeypatch.chdir(tmp_path)
+    if "--out" not in args:
+        args = [*args, "--out", "a.png"]
+    try:
+        code = main(["render", *args, *SMALL])
+    except SystemExit as exc:  # argparse's own error
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code in (1, 2), err
+    assert message in err
+    assert "Traceback" not in err
+    assert not list(tmp_path.iterdir())

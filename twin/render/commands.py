@@ -35,6 +35,36 @@ def _vec3(text: str) -> np.ndarray:
     return v
 
 
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return v
+
+
+def _fov(text: str) -> float:
+    v = _finite(text)
+    if not 0 < v < 180:
+        raise argparse.ArgumentTypeError(f"--fov {text}: must be between 0 and 180 degrees")
+    return v
+
+
+def _pitch(text: str) -> float:
+    v = _finite(text)
+    if not -89 <= v <= 89:
+        raise argparse.ArgumentTypeError(
+            f"--pitch {text}: must be within -89..89 degrees (straight up or down has no "
+            "defined up direction; use --eye, --target and --up for that)"
+        )
+    return v
+
+
+MAX_FRAMES = 10_000  # a GIF is assembled in memory: one byte a pixel a frame
+
+
 def _positive(text: str) -> float:
     try:
         v = float(text)
@@ -59,13 +89,13 @@ def _add_camera_args(p) -> None:
     g.add_argument("--up", type=_vec3, metavar="X,Y,Z", help="up direction (default 0,1,0)")
     g.add_argument(
         "--fov",
-        type=_positive,
+        type=_fov,
         metavar="DEG",
         default=40.0,
         help="vertical field of view (default 40)",
     )
-    g.add_argument("--yaw", type=float, metavar="DEG", help="orbit angle about +Y, from +Z")
-    g.add_argument("--pitch", type=float, metavar="DEG", help="orbit elevation")
+    g.add_argument("--yaw", type=_finite, metavar="DEG", help="orbit angle about +Y, from +Z")
+    g.add_argument("--pitch", type=_pitch, metavar="DEG", help="orbit elevation")
     g.add_argument("--distance", type=_positive, metavar="M", help="orbit distance")
 
 
@@ -125,14 +155,18 @@ def register(sub) -> None:
     )
     _add_scene_args(render)
     when = render.add_mutually_exclusive_group(required=True)
-    when.add_argument("--time", type=float, metavar="S", help="one frame of the clip at S s")
+    when.add_argument("--time", type=_finite, metavar="S", help="one frame of the clip at S s")
     when.add_argument(
         "--pose",
         metavar="JOINT=DEG[,JOINT=DEG...]",
         help="one frame of a fixed pose; unlisted joints stay at rest",
     )
-    when.add_argument("--start", type=float, metavar="S", help="first time of a range (with --end)")
-    render.add_argument("--end", type=float, metavar="S", help="end time of a range (with --start)")
+    when.add_argument(
+        "--start", type=_finite, metavar="S", help="first time of a range (with --end)"
+    )
+    render.add_argument(
+        "--end", type=_finite, metavar="S", help="end time of a range (with --start)"
+    )
     render.add_argument(
         "--out",
         required=True,
@@ -210,8 +244,17 @@ def _apply_camera(args, scene, aspect: float) -> None:
         cam.eye = args.eye
     if args.up is not None:
         cam.up = args.up
-    if np.linalg.norm(np.asarray(cam.eye) - np.asarray(cam.target)) < 1e-9:
+    forward = np.asarray(cam.target, float) - np.asarray(cam.eye, float)
+    if np.linalg.norm(forward) < 1e-9:
         raise ConfigError("camera: --eye and --target are the same point")
+    up = np.asarray(cam.up, float)
+    if np.linalg.norm(up) < 1e-9:
+        raise ConfigError("camera: --up must not be the zero vector")
+    if np.linalg.norm(np.cross(forward / np.linalg.norm(forward), up / np.linalg.norm(up))) < 1e-6:
+        raise ConfigError(
+            f"camera: --up {','.join(f'{v:g}' for v in up)} is parallel to the view direction "
+            "(from --eye to --target); give an --up across it, e.g. --up 0,0,-1"
+        )
 
 
 def run_render(args) -> int:
@@ -259,6 +302,11 @@ def run_render(args) -> int:
         n = int(round((args.end - args.start) * args.fps))
         if n < 1:
             raise ConfigError("the time range is shorter than one frame at this --fps")
+        if n > MAX_FRAMES:
+            raise ConfigError(
+                f"--start {args.start:g} --end {args.end:g} at --fps {args.fps:g} is {n} frames; "
+                f"at most {MAX_FRAMES} (shorten the range or lower --fps)"
+            )
         times = args.start + np.arange(n) / args.fps
         progress = Progress(n, label=f"render {out.name}")
         written = write_frames(out, hr.frames(scene, times), n, args.fps, progress)
