@@ -101,6 +101,7 @@ class HeadlessRenderer:
         self.ctx = ctx or create_headless_context()
         self.renderer = Renderer(self.ctx, size=size, samples=samples, settings=settings)
         self.system = RenderSystem(self.renderer)
+        self._released = False
 
     @property
     def settings(self) -> RenderSettings:
@@ -113,6 +114,11 @@ class HeadlessRenderer:
     @property
     def index(self) -> SceneIndex:
         return self.system.index
+
+    def resize(self, size) -> None:
+        """Change the image size (width, height); the context is made current for it."""
+        with self.ctx:
+            self.renderer.resize(size)
 
     def render(self, world: World) -> np.ndarray:
         """Draw the World as it is now; (H, W, 4) uint8 RGBA, top row first."""
@@ -141,7 +147,11 @@ class HeadlessRenderer:
             yield self.render(world)
 
     def release(self) -> None:
-        self.renderer.release()
+        if self._released:
+            return
+        self._released = True
+        with self.ctx:
+            self.renderer.release()
         if self._own_ctx:
             release_headless_context(self.ctx)
 

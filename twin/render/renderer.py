@@ -274,7 +274,12 @@ class Renderer:
         self.samples = samples
 
     def resize(self, size) -> None:
+        """A new size for the offscreen target (the context must be current; see
+        HeadlessRenderer.resize) or the window's framebuffer."""
         size = tuple(int(v) for v in size)
+        limit = min(8192, int(self.ctx.info.get("GL_MAX_RENDERBUFFER_SIZE", 8192) or 8192))
+        if len(size) != 2 or not all(16 <= v <= limit for v in size):
+            raise RenderError(f"render size {size}: each side must be 16..{limit} pixels")
         if self._own_target and size != self.size:
             self._make_offscreen(size, self.samples)
         self.size = size
@@ -333,12 +338,38 @@ class Renderer:
             entry[1].release()
 
     def release(self) -> None:
+        """Release every GL object this renderer made (its context must be current).
+        The renderer is unusable afterwards; calling release again does nothing."""
         for _, gm in self._meshes.values():
             gm.release()
         self._meshes.clear()
         for tex in self._textures.values():
             tex.release()
         self._textures.clear()
+        owned = [
+            self._sky_vao,
+            self._floor_vao,
+            self._floor_vbo,
+            self._sphere_vao,
+            self._sphere_vbo,
+            self._sphere_ibo,
+            self._white,
+            self._bone_texture,
+            *self.programs.values(),
+            self.sky_program,
+            self.floor_program,
+            self.marker_program,
+        ]
+        for fbo in (self._fbo, self._resolve):
+            if fbo is not None:
+                owned += [a for a in (*fbo.color_attachments, fbo.depth_attachment) if a]
+                owned.append(fbo)
+        for obj in owned:
+            if obj is not None and type(obj.mglo).__name__ != "InvalidObject":
+                obj.release()
+        self._fbo = self._resolve = None
+        self._bone_texture = None
+        self._bone_capacity = 0
 
     # ------------------------------------------------------------------- drawing
 
