@@ -200,12 +200,13 @@ def test_world_matrices_follow_joint_values(arm_skeleton):
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(
-    keys=st.lists(st.tuples(st.floats(0.01, 2.0), st.floats(-170, 170)), min_size=1, max_size=8),
+    keys=st.lists(st.tuples(st.floats(0.01, 2.0), st.floats(-85, 85)), min_size=1, max_size=8),
     times=st.lists(st.floats(-1.0, 20.0), min_size=1, max_size=20),
     interpolation=st.sampled_from(["slerp", "lerp", "step"]),
 )
 def test_sampled_angles_stay_between_their_keys(arm_skeleton, keys, times, interpolation):
-    """Interpolating one joint never overshoots its neighbouring keyframes."""
+    """Interpolating one joint never overshoots its neighbouring keyframes (keys less
+    than 180° apart: rotations take the short way, so wider ones go round the back)."""
     gaps, angles = zip(*keys, strict=True)
     key_times = np.cumsum(gaps)
     clip = Clip(
@@ -241,3 +242,11 @@ def test_failed_edits_leave_the_clip_unchanged():
     assert {n: list(t.times) for n, t in clip.tracks.items()} == {
         n: list(t) for n, t in before.items()
     }
+
+
+def test_equal_and_nearly_equal_keys_sample_exactly(arm_skeleton):
+    q = quat_from_axis_angle([0, 0, 1.0], np.array([0.3, 0.3, 0.3 + 1e-7]))
+    clip = Clip("eq", {"shoulder": Track([0.0, 1.0, 2.0], rotations=q)})
+    got = ClipSampler(clip, arm_skeleton).sample_many([0.5, 1.0, 1.5, 2.0]).rotations[:, 2]
+    assert np.allclose(np.linalg.norm(got, axis=-1), 1.0, atol=1e-12)
+    assert np.allclose(twist_angle(got, [0, 0, 1]), [0.3, 0.3, 0.3 + 0.5e-7, 0.3 + 1e-7])

@@ -267,6 +267,23 @@ class ClipSampler:
             tracks = [(n, t) for n, t in resolved.items() if getattr(t, channel) is not None]
             if tracks:
                 self._packs[channel] = self._pack(channel, tracks)
+        # channels keyed at the same times on the same tracks (translation and rotation
+        # of one keyframe, say) share one search for their segments
+        self._timeline: dict[str, str] = {}
+        for channel, p in self._packs.items():
+            self._timeline[channel] = channel
+            for other in self._timeline:
+                q = self._packs[other]
+                if other != channel and all(
+                    np.array_equal(p[k], q[k]) for k in ("keys", "start", "end", "inv_dt")
+                ):
+                    self._timeline[channel] = self._timeline[other]
+                    break
+        n = skeleton.joint_count if skeleton is not None else -1
+        self._whole = {  # channels whose tracks are every joint in order: no scatter
+            c: bool(len(p["joints"]) == n and np.array_equal(p["joints"], np.arange(n)))
+            for c, p in self._packs.items()
+        }
 
     def _pack(self, channel: str, tracks):
         all_times = np.concatenate([t.times for _, t in tracks])
@@ -315,33 +332,61 @@ class ClipSampler:
             dot = np.sum(values * pack["v1"], axis=-1)
             pack["v1"] = np.where(dot[:, None] < 0, -pack["v1"], pack["v1"])
             theta = np.arccos(np.clip(np.abs(dot), 0.0, 1.0))
-            # nearly equal keys and lerp tracks interpolate linearly, then normalise
-            linear = (theta < 1e-3) | (mode == 1)
-            pack["theta"] = np.where(linear, 0.0, theta)
-            pack["inv_sin"] = np.where(linear, 0.0, 1.0 / np.where(linear, 1.0, np.sin(theta)))
+            # lerp tracks interpolate linearly, then normalise. Slerp's weights
+            # sin((1-u)θ)/sin θ and sin(uθ)/sin θ stay accurate for tiny θ in float64;
+            # θ is floored at 1e-6 so equal keys (and a track's last key) get 1-u and u.
+            linear = mode == 1
+            theta = np.where(linear, 0.0, np.maximum(theta, 1e-6))
+            inv_sin = np.where(linear, 0.0, 1.0 / np.where(linear, 1.0, np.sin(theta)))
+            pack["theta"] = theta
+            pack["inv_sin"] = inv_sin
             pack["linear"] = linear
+            pack["any_linear"] = bool(linear.any())
+        else:
+            pack["dv"] = pack["v1"] - values
         return pack
+
+    def _locate(self, channel: str, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Key index (N, T) of each track's segment at each time, and the fraction in it."""
+        p = self._packs[channel]
+        t = np.clip(times.reshape(-1, 1), p["first"], p["last"])
+        i0 = np.searchsorted(p["keys"], t + p["row"], side="right") - 1
+        np.clip(i0, p["start"], p["end"], out=i0)
+        return i0, (t - p["times"][i0]) * p["inv_dt"][i0]
+
+    def _interpolate(self, channel: str, i0: np.ndarray, u: np.ndarray) -> np.ndarray:
+        p = self._packs[channel]
+        v0 = np.take(p["v0"], i0, axis=0)
+        if channel != "rotations":
+            return v0 + np.take(p["dv"], i0, axis=0) * u[..., None]
+        v1 = np.take(p["v1"], i0, axis=0)
+        theta = p["theta"][i0]
+        inv_sin = p["inv_sin"][i0]
+        w0 = np.sin((1.0 - u) * theta) * inv_sin
+        w1 = np.sin(u * theta) * inv_sin
+        if p["any_linear"]:
+            linear = p["linear"][i0]
+            w0 = np.where(linear, 1.0 - u, w0)
+            w1 = np.where(linear, u, w1)
+        out = w0[..., None] * v0 + w1[..., None] * v1
+        if p["any_linear"]:
+            out /= np.sqrt(np.sum(out * out, axis=-1, keepdims=True))
+        return out
 
     def sample_channel(self, channel: str, times: np.ndarray) -> np.ndarray:
         """Values (N, T, width) of one channel's T tracks at N times."""
-        p = self._packs[channel]
-        times = np.asarray(times, dtype=float).reshape(-1, 1)
-        t = np.clip(times, p["first"], p["last"])
-        i0 = np.searchsorted(p["keys"], t + p["row"], side="right") - 1
-        np.clip(i0, p["start"], p["end"], out=i0)
-        u = (t - p["times"][i0]) * p["inv_dt"][i0]
-        v0 = np.take(p["v0"], i0, axis=0)
-        v1 = np.take(p["v1"], i0, axis=0)
-        if channel != "rotations":
-            return v0 + (v1 - v0) * u[..., None]
-        theta = p["theta"][i0]
-        linear = p["linear"][i0]
-        w0 = np.where(linear, 1.0 - u, np.sin((1.0 - u) * theta) * p["inv_sin"][i0])
-        w1 = np.where(linear, u, np.sin(u * theta) * p["inv_sin"][i0])
-        out = w0[..., None] * v0 + w1[..., None] * v1
-        if linear.any():
-            out /= np.linalg.norm(out, axis=-1, keepdims=True)
-        return out
+        times = np.asarray(times, dtype=float).reshape(-1)
+        return self._interpolate(channel, *self._locate(channel, times))
+
+    def _channels(self, times: np.ndarray):
+        """(channel, values (N, T, width)) for every packed channel, searching once per
+        shared timeline."""
+        located: dict[str, tuple] = {}
+        for channel in self._packs:
+            line = self._timeline[channel]
+            if line not in located:
+                located[line] = self._locate(line, times)
+            yield channel, self._interpolate(channel, *located[line])
 
     def sample(self, time: float) -> Pose:
         pose = self.sample_many(np.array([time]))
@@ -353,15 +398,18 @@ class ClipSampler:
             raise ClipError("sampling a full pose needs a skeleton")
         times = np.asarray(times, dtype=float).reshape(-1)
         pose = self.skeleton.rest_pose(len(times))
-        for channel, p in self._packs.items():
-            getattr(pose, channel)[:, p["joints"]] = self.sample_channel(channel, times)
+        for channel, values in self._channels(times):
+            if self._whole[channel]:
+                setattr(pose, channel, values)
+            else:
+                getattr(pose, channel)[:, self._packs[channel]["joints"]] = values
         self.skeleton.apply_mimic(pose)
         return pose
 
     def sample_into(self, time: float, pose: Pose) -> None:
         """Write the sample at time into pose's arrays (J, ...) in place."""
-        for channel, p in self._packs.items():
-            getattr(pose, channel)[p["joints"]] = self.sample_channel(channel, np.array([time]))[0]
+        for channel, values in self._channels(np.array([float(time)])):
+            getattr(pose, channel)[self._packs[channel]["joints"]] = values[0]
         self.skeleton.apply_mimic(pose)
 
 
