@@ -9,6 +9,17 @@ class ConfigError(TwinError):
     """A user-edited file (config, clip) is missing, malformed or invalid."""
 
 
+class ConfigFileError(ConfigError):
+    """A problem at one key of a user-edited file: "<file>: <key>: <problem>"."""
+
+    unnamed = "<config>"  # what the message says when the text came from no file
+
+    def __init__(self, path, key: str | None, problem: str):
+        where = str(path) if path is not None else self.unnamed
+        super().__init__(f"{where}: {key + ': ' if key else ''}{problem}")
+        self.path, self.key, self.problem = path, key, problem
+
+
 class ModelError(TwinError):
     """A model file cannot be imported."""
 

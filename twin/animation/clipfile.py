@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.animation.clip import INTERPOLATIONS, Clip, ClipError, Track
-from twin.errors import ConfigError
+from twin.errors import ConfigFileError
 from twin.fileio import atomic_write_text
 from twin.paths import data_path
 
@@ -43,11 +43,8 @@ def default_clip_path() -> Path:
     return CLIPS_DIR / "wave.json"
 
 
-class ClipFileError(ConfigError):
-    def __init__(self, path, key: str | None, problem: str):
-        where = f"{path}" + (f": {key}" if key else "")
-        super().__init__(f"{where}: {problem}")
-        self.path, self.key, self.problem = path, key, problem
+class ClipFileError(ConfigFileError):
+    unnamed = "<clip>"
 
 
 def load_clip(path: str | Path | None = None) -> Clip:

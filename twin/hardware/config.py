@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.errors import ConfigError
+from twin.errors import ConfigError, ConfigFileError
 from twin.fileio import atomic_write_text
 from twin.paths import data_path
 
@@ -195,24 +195,17 @@ class JointArrays:
         return (np.asarray(ticks, dtype=float) - self.zero) / self.ticks_per_rad
 
 
-class _Problem(ConfigError):
-    def __init__(self, path, key: str | None, problem: str):
-        where = str(path) if path is not None else "<config>"
-        super().__init__(f"{where}: {key + ': ' if key else ''}{problem}")
-        self.path, self.key, self.problem = path, key, problem
-
-
 def load_config(path: str | Path | None = None) -> ArmConfig:
     """Read and validate a joint-map TOML file (default: the OpenMANIPULATOR-X)."""
     path = Path(path) if path is not None else default_config_path()
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise _Problem(path, None, "no such config file") from None
+        raise ConfigFileError(path, None, "no such config file") from None
     except IsADirectoryError:
-        raise _Problem(path, None, "is a directory, not a config file") from None
+        raise ConfigFileError(path, None, "is a directory, not a config file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise _Problem(path, None, f"cannot read: {exc}") from None
+        raise ConfigFileError(path, None, f"cannot read: {exc}") from None
     return parse_config(text, path)
 
 
@@ -221,13 +214,13 @@ def parse_config(text: str, path: str | Path | None = None) -> ArmConfig:
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise _Problem(path, None, f"not valid TOML ({exc})") from None
+        raise ConfigFileError(path, None, f"not valid TOML ({exc})") from None
     return config_from_dict(doc, path)
 
 
 def config_from_dict(doc: dict, path: Path | None = None) -> ArmConfig:
     def fail(key, problem):
-        raise _Problem(path, key, problem)
+        raise ConfigFileError(path, key, problem)
 
     unknown = set(doc) - {"name", "bus", "joints"}
     if unknown:
@@ -419,7 +412,9 @@ def save_zero_offsets(config: ArmConfig, offsets: dict[str, int]) -> tuple[Path,
             current["id"] = n
     unknown = set(offsets) - {b["name"] for b in blocks}
     if unknown:
-        raise _Problem(path, "joints", f"no [[joints]] table for {', '.join(sorted(unknown))}")
+        raise ConfigFileError(
+            path, "joints", f"no [[joints]] table for {', '.join(sorted(unknown))}"
+        )
     inserts: dict[int, str] = {}
     for b in blocks:
         if b["name"] not in offsets:
@@ -432,7 +427,7 @@ def save_zero_offsets(config: ArmConfig, offsets: dict[str, int]) -> tuple[Path,
         elif b["id"] is not None:
             inserts[b["id"]] = f"zero_offset_ticks = {value}\n"
         else:
-            raise _Problem(path, f"joints ({b['name']})", "has no servo_id line to add to")
+            raise ConfigFileError(path, f"joints ({b['name']})", "has no servo_id line to add to")
     for n in sorted(inserts, reverse=True):
         lines.insert(n + 1, inserts[n])
     new_text = "".join(lines)
