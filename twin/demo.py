@@ -370,6 +370,8 @@ def _write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dic
 
 
 def register(sub) -> None:
+    from twin.render.commands import parse_size
+
     p = sub.add_parser(
         "demo",
         help="drive a simulated arm with the default clip and show the twin (the main job)",
@@ -403,7 +405,13 @@ def register(sub) -> None:
     p.add_argument("--config", metavar="FILE", help="arm joint map (default: OpenMANIPULATOR-X)")
     p.add_argument("--clip", metavar="FILE", help="clip to drive (default: config/clips/wave.json)")
     p.add_argument("--rate", type=float, metavar="HZ", help="bus loop rate (default: the config's)")
-    p.add_argument("--size", default="480x360", metavar="WxH", help="frame size (default 480x360)")
+    p.add_argument(
+        "--size",
+        type=lambda text: parse_size(text, largest=4096),
+        default="480x360",
+        metavar="WxH",
+        help="frame size (default 480x360)",
+    )
     p.add_argument("--fps", type=float, default=12.0, help="GIF frames per second (default 12)")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--headless", action="store_true", help="write files, open no window")
@@ -414,18 +422,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _parse_size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise TwinError(f"--size must look like 480x360, got {text!r}") from None
-    if not (16 <= w <= 4096 and 16 <= h <= 4096):
-        raise TwinError(f"--size {text}: each side must be 16..4096 pixels")
-    return w, h
-
-
 def run(args) -> int:
-    size = _parse_size(args.size)
     if args.window or (not args.headless and display_available()):
         return _run_window(args)
     report = run_demo(
@@ -435,7 +432,7 @@ def run(args) -> int:
         baud=args.baud,
         config_path=args.config,
         clip_path=args.clip,
-        size=size,
+        size=args.size,
         fps=args.fps,
         rate_hz=args.rate,
     )

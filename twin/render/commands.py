@@ -13,15 +13,16 @@ import numpy as np
 from twin.errors import ConfigError, RenderError
 
 
-def _size(text: str) -> tuple[int, int]:
+def parse_size(text: str, largest: int = 8192) -> tuple[int, int]:
+    """argparse type for WIDTHxHEIGHT."""
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"size {text!r} is not WIDTHxHEIGHT, e.g. 640x480"
         ) from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise argparse.ArgumentTypeError(f"size {text!r}: each side must be 16..8192 pixels")
+    if not (16 <= w <= largest and 16 <= h <= largest):
+        raise argparse.ArgumentTypeError(f"size {text!r}: each side must be 16..{largest} pixels")
     return w, h
 
 
@@ -113,7 +114,7 @@ def register(sub) -> None:
     _add_scene_args(view)
     view.add_argument(
         "--size",
-        type=_size,
+        type=parse_size,
         default=(1280, 720),
         metavar="WxH",
         help="window size (default 1280x720)",
@@ -174,7 +175,11 @@ def register(sub) -> None:
         help="output: .png for one frame, .gif or .mp4 for a range",
     )
     render.add_argument(
-        "--size", type=_size, default=(640, 480), metavar="WxH", help="image size (default 640x480)"
+        "--size",
+        type=parse_size,
+        default=(640, 480),
+        metavar="WxH",
+        help="image size (default 640x480)",
     )
     render.add_argument(
         "--fps",
@@ -401,4 +406,4 @@ def _attach_hardware(scene, config, device, baud, mode):
     return hw
 
 
-__all__ = ["parse_pose", "register", "run_render", "run_view", "RenderError"]
+__all__ = ["parse_pose", "parse_size", "register", "run_render", "run_view", "RenderError"]
