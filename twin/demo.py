@@ -201,9 +201,7 @@ def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
     world.add_system(hw)
     rec = Recording(
         joint_names=list(config.joint_names),
-        joint_kinds=[
-            model.skeleton.joint_types[model.skeleton.index(n)] for n in config.joint_names
-        ],
+        joint_kinds=list(hw.joint_map.types),
     )
     lock = threading.Lock()
 
@@ -271,10 +269,7 @@ def _move_to_start(world, hw, skeleton, clip, timeout: float = 5.0) -> None:
     from twin.animation import ClipSampler
 
     target = hw.joint_map.joint_values(ClipSampler(clip, skeleton).sample(0.0))
-    revolute = np.array(
-        [skeleton.joint_types[skeleton.index(n)] == "revolute" for n in hw.joint_names]
-    )
-    tolerance = np.where(revolute, np.radians(0.5), 0.0005)
+    tolerance = np.where(hw.joint_map.revolute, np.radians(0.5), 0.0005)
     _status("moving to the clip's first pose")
     start = last = time.perf_counter()
     while time.perf_counter() - start < timeout:
