@@ -5,19 +5,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from twin.animation import (
-    AnimationPlayer,
-    AnimationSystem,
-    Clip,
-    ClipError,
-    ClipSampler,
-    Track,
-    clip_time,
-)
+from twin.animation import AnimationPlayer, Clip, ClipError, ClipSampler, Track, clip_time
 from twin.animation.player import LOOP_MODES, clip_times
 from twin.animation.skeleton import Pose, SkeletonError
-from twin.ecs import Rig, World
+from twin.ecs import World
 from twin.math import quat_from_axis_angle, twist_angle
+from twin.scene import AnimationSystem, Rig
 
 
 def value_clip(interpolation="slerp"):

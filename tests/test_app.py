@@ -11,8 +11,8 @@ import pytest
 import twin
 from twin.animation import AnimationPlayer
 from twin.app import build_scene
-from twin.ecs import Camera, Light, Rig
 from twin.render.components import Stage
+from twin.scene import Camera, Light, Rig
 
 RENDER = Path(twin.__file__).parent / "render"
 

@@ -3,7 +3,7 @@ import subprocess
 import sys
 
 from twin import __version__
-from twin.cli import main
+from twin.cli.main import main
 
 
 def test_help_and_version(capsys):

@@ -182,7 +182,7 @@ def test_python_snippets_run():
 
 
 def test_scene_graph_page_quotes_model_show(monkeypatch, capsys):
-    from twin.cli import main
+    from twin.cli.main import main
 
     monkeypatch.chdir(ROOT)
     assert main(["model", "show"]) == 0
@@ -208,7 +208,7 @@ def test_ecs_page_orders_match_the_code():
 
 
 def test_shell_commands_on_the_pages_run(tmp_path, monkeypatch, capsys):
-    from twin.cli import main
+    from twin.cli.main import main
 
     monkeypatch.chdir(tmp_path)
     commands = []

@@ -2,18 +2,17 @@ import numpy as np
 import pytest
 
 from twin.animation import Skeleton
-from twin.ecs import (
+from twin.ecs import EcsError, World
+from twin.math import compose, quat_from_axis_angle
+from twin.scene import (
     Camera,
     CameraSystem,
-    EcsError,
     GlobalTransform,
     JointRef,
     Rig,
     Transform,
     TransformSystem,
-    World,
 )
-from twin.math import compose, quat_from_axis_angle
 
 
 def test_components_query_and_errors():

@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 
 from twin.animation.clipfile import ClipFileError, clip_from_dict
 from twin.animation.limits import clip_outside_limits
-from twin.checks import ChoiceOfNumbers, NumberType
-from twin.cli import build_parser
+from twin.cli.checks import ChoiceOfNumbers, NumberType
+from twin.cli.main import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 NON_FINITE = ["nan", "NaN", "inf", "-inf", "1e400", "-1e400"]
@@ -46,7 +46,7 @@ CHECKED = [(c, o, t) for c, o, t in OPTIONS if isinstance(t, NumberType | Choice
 
 def test_no_numeric_option_takes_an_unchecked_number():
     raw = [f"twin {c} {o}" for c, o, t in OPTIONS if t in (int, float)]
-    assert raw == [], "use twin.checks.number / integer / seconds / baud_rate for these"
+    assert raw == [], "use twin.cli.checks.number / integer / seconds / baud_rate for these"
     assert len(CHECKED) >= 25  # drive, mirror, record, demo, render, sim-bus, serve, …
 
 

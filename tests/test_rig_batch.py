@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twin.animation import AnimationPlayer, AnimationSystem, Clip, ClipSampler, Track
-from twin.ecs import JointRef, Rig, Transform, TransformSystem, World
-from twin.ecs.batch import rig_batches
-from twin.ecs.components import GlobalTransform
+from twin.animation import AnimationPlayer, Clip, ClipSampler, Track
+from twin.ecs import World
+from twin.scene import AnimationSystem, JointRef, Rig, Transform, TransformSystem
+from twin.scene.batch import rig_batches
+from twin.scene.components import GlobalTransform
 
 
 def _fleet(sk, n):

@@ -49,7 +49,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-from arm_geometry import (  # noqa: E402
+from arm_geometry import (
     Part,
     catmull_rom,
     disc,
@@ -60,9 +60,9 @@ from arm_geometry import (  # noqa: E402
     tube,
     unit,
 )
-from arm_texture import brushed_aluminium, png_bytes  # noqa: E402
+from arm_texture import brushed_aluminium, png_bytes
 
-from twin.assets.gltf import GltfBuilder  # noqa: E402
+from twin.assets.gltf import GltfBuilder
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL_NAME = "openmanipulator_x"

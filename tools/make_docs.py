@@ -33,29 +33,23 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(ROOT))
 
-from twin.animation import (  # noqa: E402
-    AnimationPlayer,
+from twin.animation import AnimationPlayer, Clip, ClipSampler, Track, clip_time
+from twin.assets import load_model, spawn_model
+from twin.ecs import World
+from twin.math import quat_from_axis_angle
+from twin.render.camera import OrbitCamera
+from twin.render.components import Ghost, RenderSettings
+from twin.render.headless import HeadlessRenderer
+from twin.render.renderer import weight_palette
+from twin.scene import (
     AnimationSystem,
-    Clip,
-    ClipSampler,
-    Track,
-    clip_time,
-)
-from twin.assets import load_model, spawn_model  # noqa: E402
-from twin.ecs import (  # noqa: E402
     Camera,
     CameraSystem,
     Light,
     Rig,
     TransformSystem,
-    World,
     update_camera,
 )
-from twin.math import quat_from_axis_angle  # noqa: E402
-from twin.render.camera import OrbitCamera  # noqa: E402
-from twin.render.components import Ghost, RenderSettings  # noqa: E402
-from twin.render.headless import HeadlessRenderer  # noqa: E402
-from twin.render.renderer import weight_palette  # noqa: E402
 
 DEFAULT_OUT = ROOT / "docs" / "img"
 DEFAULT_PANEL = (480, 360)
@@ -307,7 +301,7 @@ def place_labels(
 
 def fig_scene_frames(ctx: Context) -> Image.Image:
     """The arm bent, each joint's frame (its GlobalTransform's axes) drawn on top."""
-    from twin.assets.commands import fmt_axis
+    from twin.cli.model import fmt_axis
 
     size = (2 * ctx.panel[0], 2 * ctx.panel[1])
     arm = make_arm(ctx.model)
@@ -545,7 +539,7 @@ def fig_interp_time(ctx: Context) -> Image.Image:
 
 #: (class, what it reads, what it writes) for the ECS figure; orders come from the classes.
 def _systems():
-    from twin.hardware.system import HardwareSystem
+    from twin.hardware.ecs_adapter import HardwareSystem
     from twin.render.system import RenderSystem
 
     return [

@@ -19,13 +19,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from twin.animation import AnimationPlayer, ClipSampler  # noqa: E402
-from twin.animation.clip import Clip, Track  # noqa: E402
-from twin.app import build_scene  # noqa: E402
-from twin.ecs import Rig, TransformSystem  # noqa: E402
-from twin.render.headless import HeadlessRenderer  # noqa: E402
-from twin.render.renderer import lbs_reference  # noqa: E402
-from twin.render.video import write_frames  # noqa: E402
+from twin.animation import AnimationPlayer, ClipSampler
+from twin.animation.clip import Clip, Track
+from twin.app import build_scene
+from twin.render.headless import HeadlessRenderer
+from twin.render.renderer import lbs_reference
+from twin.render.video import write_frames
+from twin.scene import Rig, TransformSystem
 
 MODEL = ROOT / ".." / "shared" / "models" / "CesiumMan.glb"
 KEYS_PER_SECOND = 2  # thinned keys, so the two interpolations part visibly

@@ -20,11 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.animation import AnimationPlayer, AnimationSystem
-from twin.ecs import Camera, CameraSystem, Light, TransformSystem, World
+from twin.animation import AnimationPlayer
+from twin.ecs import World
 from twin.render.camera import clip_planes
 from twin.render.components import Stage
 from twin.render.headless import Scene, frame_camera
+from twin.scene import AnimationSystem, Camera, CameraSystem, Light, TransformSystem
 
 #: Called with the built scene; returns what it attached (e.g. a started HardwareSystem).
 HardwareHook = Callable[[Scene], object]
@@ -91,8 +92,8 @@ def add_fleet(world, model, first, arms: int, lo, hi) -> tuple[np.ndarray, np.nd
     grid, spaced by the model's footprint over its clip, each playing the first's clip
     an even share of its duration later; returns the box around all of them."""
     from twin.assets import spawn_model
-    from twin.ecs import Transform
     from twin.errors import ConfigError
+    from twin.scene import Transform
 
     if not 1 <= arms <= MAX_ARMS:
         raise ConfigError(f"--arms {arms}: a fleet is 1..{MAX_ARMS} copies of the model")
@@ -278,7 +279,7 @@ def check_clip(clip, model) -> None:
 def model_from_args(args, config=None):
     """The Model of --model (with --package-path), else of the model the config names
     (config, or the file --config gives), else the bundled arm."""
-    from twin.assets.model_args import load_model_for
+    from twin.cli.args import load_model_for
 
     if config is None and not getattr(args, "model", None) and getattr(args, "config", None):
         from twin.hardware.config import load_config
@@ -292,7 +293,7 @@ def model_from_args(args, config=None):
 
 def add_hardware_arguments(group) -> None:
     """--config, --port / --sim, --baud on a parser or argument group."""
-    from twin.hardware.commands import add_bus_arguments
+    from twin.cli.arm import add_bus_arguments
 
     add_bus_arguments(group)
 
@@ -304,7 +305,7 @@ def hardware_from_args(args, mode: str | None) -> Iterator[HardwareHook | None]:
     if mode is None:
         yield None
         return
-    from twin.hardware.commands import load_bus_config, serial_port
+    from twin.cli.arm import load_bus_config, serial_port
 
     config = load_bus_config(args)
     with serial_port(args, config) as (device, baud):
@@ -340,7 +341,7 @@ def attach_hardware(
     starting fails (or Ctrl-C), the servos are stopped before the error goes on."""
     from twin.assets import spawn_model
     from twin.hardware.ghost import MeasuredPoseSystem
-    from twin.hardware.host import make_hardware
+    from twin.hardware.host.host import make_hardware
     from twin.render.components import Ghost
 
     world = scene.world
@@ -368,7 +369,7 @@ def attach_hardware(
 def stop_hardware(hw, exc: BaseException | None = None) -> list[int] | None:
     """Stop the servos the way the process ends (Ctrl-C: emergency stop; SIGTERM, SIGHUP,
     an error or the end: on_exit) and report whether each confirmed it."""
-    from twin.hardware.commands import stop_servos
+    from twin.cli.arm import stop_servos
 
     return stop_servos(hw, exc)
 

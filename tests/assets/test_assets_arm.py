@@ -11,7 +11,8 @@ from PIL import Image
 from twin.animation import ClipSampler
 from twin.assets import ARM_JOINTS, MeshRef, find_joint, spawn_model
 from twin.assets.model import Material
-from twin.ecs import GlobalTransform, JointRef, Rig, Transform, TransformSystem, World
+from twin.ecs import World
+from twin.scene import GlobalTransform, JointRef, Rig, Transform, TransformSystem
 
 MODEL_FILES = [
     "openmanipulator_x.gltf",

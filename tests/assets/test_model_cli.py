@@ -11,7 +11,7 @@ from assets_kit import ibm_translate, strip
 
 from twin.assets import ARM_JOINTS, load_model
 from twin.assets.gltf import GltfBuilder
-from twin.cli import main
+from twin.cli.main import main
 
 TREE_CHARS = "│├└─ "
 

@@ -13,7 +13,7 @@ import pytest
 from twin.assets import load_model
 from twin.assets.packages import PackageResolver, parse_package_paths
 from twin.assets.urdf import Z_UP_TO_Y_UP
-from twin.cli import main
+from twin.cli.main import main
 from twin.errors import ModelError
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "descriptions"

@@ -16,11 +16,11 @@ from hwkit import wait_until
 
 from twin.animation.clipfile import load_clip
 from twin.assets import load_model
-from twin.cli import main
+from twin.cli.main import main
 from twin.errors import ConfigError
 from twin.hardware.config import load_config
 from twin.hardware.config_init import joint_map_text, parse_ids, write_joint_map
-from twin.hardware.joint_map import JointMap
+from twin.hardware.drive.joint_map import JointMap
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "descriptions"
 SIX_ARM = DATA / "six_arm.urdf"
@@ -110,8 +110,8 @@ def test_a_config_naming_a_missing_model_is_refused(tmp_path):
 
 def test_drive_reaches_the_clips_joint_values_on_the_simulated_servos(arm_dir):
     """config init → a HardwareSystem on the URDF rig → the servos end where the clip holds."""
+    from twin.hardware.ecs_adapter import HardwareSystem
     from twin.hardware.sim import SimBusServer, make_bus
-    from twin.hardware.system import HardwareSystem
 
     out = write_joint_map(load_model(arm_dir / "six_arm.urdf"), IDS, arm_dir / "arm.toml")
     config = load_config(out)
@@ -175,7 +175,7 @@ def test_the_config_keeps_package_paths_so_it_alone_finds_the_model(tmp_path):
     and a command given only the config imports the model."""
     import argparse
 
-    from twin.assets.model_args import load_model_for
+    from twin.cli.args import load_model_for
 
     shutil.copytree(DATA / "tiny_arm_description", tmp_path / "src" / "tiny_arm_description")
     shutil.copytree(DATA / "tiny_arm_meshes", tmp_path / "elsewhere" / "tiny_arm_meshes")

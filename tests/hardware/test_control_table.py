@@ -2,7 +2,7 @@
 
 import pytest
 
-from twin.hardware import control_table as ct
+from twin.hardware.dxl import control_table as ct
 
 
 @pytest.mark.parametrize("spec", list(ct.MODELS.values()), ids=list(ct.MODELS))

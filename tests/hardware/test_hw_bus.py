@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from twin.errors import HardwareError
-from twin.hardware import packet as p
-from twin.hardware.bus import (
+from twin.hardware.dxl import packet as p
+from twin.hardware.dxl.bus import (
     BusError,
     DynamixelBus,
     ServoHardwareError,
@@ -18,7 +18,7 @@ from twin.hardware.bus import (
     cycle_bytes,
     hardware_error_words,
 )
-from twin.hardware.control_table import ITEM
+from twin.hardware.dxl.control_table import ITEM
 from twin.hardware.sim import HW_OVERHEATING, HW_OVERLOAD, SimBusServer, make_bus
 from twin.hardware.sim.clock import VirtualClock
 

@@ -16,9 +16,9 @@ from hwkit import IDS, default_toml, torque_enabled, wait_until
 
 from twin.animation.clipfile import load_clip
 from twin.assets import load_model
-from twin.cli import main
+from twin.cli.main import main
 from twin.hardware.config import load_config
-from twin.hardware.system import HardwareSystem
+from twin.hardware.ecs_adapter import HardwareSystem
 
 ROOT = Path(__file__).resolve().parents[2]
 

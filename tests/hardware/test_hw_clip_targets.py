@@ -13,11 +13,11 @@ from hwkit import MemoryBus, omx_skeleton
 
 from twin.animation.clip import Clip, ClipError, Track
 from twin.animation.clipfile import load_clip
-from twin.hardware.clip_targets import JointValueTargets, PoseTargets, clip_targets
 from twin.hardware.config import load_config
-from twin.hardware.controller import DriveController, Source
-from twin.hardware.joint_map import JointMap
-from twin.hardware.states import DriveState
+from twin.hardware.drive.controller import DriveController, Source
+from twin.hardware.drive.joint_map import JointMap
+from twin.hardware.drive.states import DriveState
+from twin.hardware.drive.targets import JointValueTargets, PoseTargets, clip_targets
 
 CONFIG = load_config()
 SKELETON = omx_skeleton()  # the elbow's rest is tilted: values are relative to rest

@@ -10,7 +10,7 @@ from hwkit import default_toml, omx_skeleton
 
 from twin.errors import ConfigError
 from twin.hardware.config import limits_that_fit, load_config, parse_config, save_zero_offsets
-from twin.hardware.joint_map import JointMap
+from twin.hardware.drive.joint_map import JointMap
 
 J0, J1 = "joints[0] (base_yaw)", "joints[1] (shoulder)"
 

@@ -12,10 +12,10 @@ import pytest
 from hwkit import omx_skeleton
 
 from twin.errors import HardwareError
-from twin.hardware.bus import CONNECT_TRIES, DynamixelBus
 from twin.hardware.config import load_config
+from twin.hardware.dxl.bus import CONNECT_TRIES, DynamixelBus
+from twin.hardware.ecs_adapter import HardwareSystem
 from twin.hardware.sim import SimBusServer, make_bus
-from twin.hardware.system import HardwareSystem
 
 IDS = [11, 12, 13, 14, 15]
 ROOT = Path(__file__).resolve().parents[2]

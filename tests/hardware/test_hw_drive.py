@@ -10,13 +10,14 @@ from hwkit import IDS, CycleLog, omx_skeleton, wait_until, with_joints
 
 from twin.animation.clip import sampler_for
 from twin.animation.clipfile import load_clip
-from twin.animation.player import AnimationPlayer, AnimationSystem
-from twin.ecs import Rig, World
+from twin.animation.player import AnimationPlayer
+from twin.ecs import World
 from twin.hardware.config import load_config
-from twin.hardware.joint_map import JointMap
-from twin.hardware.safety import GoalLimiter
+from twin.hardware.drive.joint_map import JointMap
+from twin.hardware.drive.safety import GoalLimiter
+from twin.hardware.ecs_adapter import HardwareSystem
 from twin.hardware.sim import SimBusServer, make_bus
-from twin.hardware.system import HardwareSystem
+from twin.scene import AnimationSystem, Rig
 
 
 def _system(sim, config=None, rate=200.0, **kw):
@@ -460,7 +461,7 @@ def test_a_failed_torque_on_leaves_no_servo_holding():
     drive does not start, and the servos already switched on must not stay on: the exit
     would not turn them off (on_exit = torque_off), since drive never began."""
     from twin.errors import HardwareError
-    from twin.hardware import packet as p
+    from twin.hardware.dxl import packet as p
     from twin.hardware.sim import SimServo
 
     class RefusesTorque(SimServo):

@@ -7,12 +7,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twin.hardware import control_table as ct
-from twin.hardware import packet as p
-from twin.hardware.bus import BusError, DynamixelBus
+from twin.hardware.dxl import control_table as ct
+from twin.hardware.dxl import packet as p
+from twin.hardware.dxl.bus import BusError, DynamixelBus
+from twin.hardware.dxl.sync_read import FastSyncRead, SyncRead
 from twin.hardware.sim import HW_OVERLOAD, SimBusServer, make_bus
 from twin.hardware.sim.clock import VirtualClock
-from twin.hardware.sync_read import FastSyncRead, SyncRead
 
 IDS = [11, 12, 13, 14, 15]
 CORRUPT = "corrupt reply (bad CRC or truncated packet)"

@@ -12,8 +12,8 @@ from hwkit import CycleLog, omx_skeleton, wait_until
 from twin.animation.clipfile import load_clip
 from twin.errors import HardwareError
 from twin.hardware.config import load_config
+from twin.hardware.ecs_adapter import HardwareSystem
 from twin.hardware.sim import HW_INPUT_VOLTAGE, HW_OVERLOAD
-from twin.hardware.system import HardwareSystem
 
 FAILURES = 3
 

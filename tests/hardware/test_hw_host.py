@@ -17,9 +17,9 @@ from twin.animation.clip import sampler_for
 from twin.animation.clipfile import load_clip
 from twin.errors import HardwareError
 from twin.hardware.config import load_config
-from twin.hardware.host import ArmHostClient
-from twin.hardware.joint_map import JointMap
-from twin.hardware.safety import GoalLimiter
+from twin.hardware.drive.joint_map import JointMap
+from twin.hardware.drive.safety import GoalLimiter
+from twin.hardware.host.host import ArmHostClient
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -88,7 +88,8 @@ def test_a_refusal_in_the_host_is_the_callers_error(sim):
 
 
 def test_mirror_through_the_host_poses_the_rig(sim):
-    from twin.ecs import Rig, World
+    from twin.ecs import World
+    from twin.scene import Rig
 
     sk = omx_skeleton()
     world = World()
@@ -117,7 +118,7 @@ def test_the_host_applies_on_exit_when_its_parent_dies(sim):
         from hwkit import omx_skeleton
         from twin.animation.clipfile import load_clip
         from twin.hardware.config import load_config
-        from twin.hardware.host import ArmHostClient
+        from twin.hardware.host.host import ArmHostClient
         hw = ArmHostClient(load_config(), omx_skeleton(), port={sim.device!r}, latency_ms=100)
         hw.start()
         hw.play(load_clip())

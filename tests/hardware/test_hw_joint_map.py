@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from twin.hardware.config import load_config
-from twin.hardware.joint_map import JointMap
+from twin.hardware.drive.joint_map import JointMap
 from twin.math import quat_from_axis_angle, quat_mul
 
 

@@ -15,7 +15,7 @@ import pytest
 from hwkit import IDS, default_toml
 
 from twin.animation.clipfile import load_clip
-from twin.cli import main
+from twin.cli.main import main
 from twin.hardware.config import load_config
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 from hwkit import IDS, default_toml, torque_enabled, wait_until
 
-from twin.cli import main
-from twin.hardware.port_lock import PortLock, lock_path
+from twin.cli.main import main
+from twin.hardware.dxl.port_lock import PortLock, lock_path
 from twin.hardware.sim import SimBusProcess
 
 ROOT = Path(__file__).resolve().parents[2]

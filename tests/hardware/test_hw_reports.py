@@ -10,8 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from twin.cli import main
-from twin.demo import DemoReport, JointError
+from twin.cli.demo import DemoReport, JointError
+from twin.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 

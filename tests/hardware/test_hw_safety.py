@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 
 from twin.animation.clip import Clip, Track, sampler_for
 from twin.hardware.config import JointConfig, load_config
-from twin.hardware.joint_map import JointMap
-from twin.hardware.safety import FaultMonitor, GoalLimiter
+from twin.hardware.drive.joint_map import JointMap
+from twin.hardware.drive.safety import FaultMonitor, GoalLimiter
 
 
 def _run(limiter, targets, dt):

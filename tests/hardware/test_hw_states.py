@@ -9,11 +9,18 @@ from hwkit import MemoryBus, omx_skeleton
 
 from twin.animation.clipfile import load_clip
 from twin.errors import HardwareError
-from twin.hardware.bus import DynamixelBus
 from twin.hardware.config import load_config
-from twin.hardware.controller import DriveController
-from twin.hardware.servo_bus import ServoBus
-from twin.hardware.states import TRANSITIONS, DriveState, DriveStateMachine, Event, Mode, parse_mode
+from twin.hardware.drive.controller import DriveController
+from twin.hardware.drive.states import (
+    TRANSITIONS,
+    DriveState,
+    DriveStateMachine,
+    Event,
+    Mode,
+    parse_mode,
+)
+from twin.hardware.dxl.bus import DynamixelBus
+from twin.hardware.dxl.servo_bus import ServoBus
 
 S, E = DriveState, Event
 IDS = [11, 12, 13, 14, 15]

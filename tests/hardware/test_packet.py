@@ -6,7 +6,7 @@ from dynamixel_sdk import Protocol2PacketHandler
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from twin.hardware import packet as p
+from twin.hardware.dxl import packet as p
 
 SDK = Protocol2PacketHandler()
 

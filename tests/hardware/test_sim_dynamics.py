@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pytest
 
-from twin.hardware import control_table as ct
+from twin.hardware.dxl import control_table as ct
 from twin.hardware.sim import SimServo
 from twin.hardware.sim.clock import VirtualClock
 

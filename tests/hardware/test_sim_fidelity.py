@@ -7,7 +7,7 @@ the baud rate and follow it, factory reset, calibration registers."""
 import pytest
 from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, PacketHandler
 
-from twin.hardware import control_table as ct
+from twin.hardware.dxl import control_table as ct
 from twin.hardware.sim import SimBusServer, make_bus
 from twin.hardware.sim.clock import VirtualClock
 

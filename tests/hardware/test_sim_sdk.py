@@ -15,7 +15,7 @@ from dynamixel_sdk import (
     PortHandler,
 )
 
-from twin.hardware import packet as p
+from twin.hardware.dxl import packet as p
 from twin.hardware.sim import HW_OVERHEATING, HW_OVERLOAD, SimBusServer, make_bus
 from twin.hardware.sim.clock import VirtualClock
 

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from twin.hardware import control_table as ct
-from twin.hardware import packet as p
+from twin.hardware.dxl import control_table as ct
+from twin.hardware.dxl import packet as p
 from twin.hardware.sim import SimServo, model_spec
 from twin.hardware.sim.servo import plan_position
 

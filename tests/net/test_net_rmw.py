@@ -127,7 +127,7 @@ def test_tls_counts_only_with_client_certificates(tmp_path):
 
 
 def test_serve_refuses_a_network_endpoint_and_a_busy_port(capsys):
-    from twin.cli import main
+    from twin.cli.main import main
     from twin.net.node import open_session
 
     assert main(["serve", "--sim", "--listen", "tcp/0.0.0.0:7447"]) == 1

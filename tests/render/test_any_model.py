@@ -17,13 +17,13 @@ import pytest
 from gltf_eval import Gltf, match_error
 from PIL import Image
 
-from twin.animation import AnimationPlayer, AnimationSystem
+from twin.animation import AnimationPlayer
 from twin.app import build_scene
-from twin.cli import main
-from twin.ecs import Rig, TransformSystem
+from twin.cli.main import main
 from twin.render.components import Hidden, RenderSettings, Stage
 from twin.render.headless import HeadlessRenderer
 from twin.render.renderer import lbs_reference
+from twin.scene import AnimationSystem, Rig, TransformSystem
 
 SHARED = Path(__file__).resolve().parents[2] / ".." / "shared" / "models"
 SHARED_FILES = sorted(p.name for p in SHARED.glob("*") if p.suffix.lower() != ".md")
@@ -242,8 +242,8 @@ def test_render_settings_default_encodes_srgb():
 
 
 def test_pose_free_joints_by_xyz_degrees(tmp_path):
+    from twin.cli.render import parse_pose
     from twin.errors import ConfigError
-    from twin.render.commands import parse_pose
 
     path = kit.walker(tmp_path / "walker.gltf")
     scene = build_scene(path)

@@ -8,10 +8,10 @@ import pytest
 from render_helpers import numpy_lbs
 
 from twin.animation import AnimationPlayer
-from twin.ecs import Camera, Light, Rig
 from twin.math import compose, quat_from_axis_angle
 from twin.render.components import Hidden
 from twin.render.headless import HeadlessRenderer, default_scene, frame_camera
+from twin.scene import Camera, Light, Rig
 
 W, H = 160, 120
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from twin.cli import main
+from twin.cli.main import main
 
 SMALL = ["--size", "96x72", "--samples", "0"]
 

@@ -8,11 +8,11 @@ import pytest
 from PIL import Image
 
 from twin.animation import AnimationPlayer
-from twin.cli import main
-from twin.ecs import Rig, Transform
+from twin.cli.main import main
 from twin.errors import ConfigError
 from twin.render.components import Hidden
 from twin.render.headless import HeadlessRenderer
+from twin.scene import Rig, Transform
 
 W, H = 128, 96
 

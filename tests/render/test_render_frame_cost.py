@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twin.ecs import Camera, Light
 from twin.errors import RenderError
+from twin.scene import Camera, Light
 
 
 @pytest.fixture(scope="module")
@@ -57,8 +57,8 @@ def test_a_still_frame_writes_no_uniform_and_a_change_writes_it(arm):
 
 
 def test_camera_matrices_follow_the_camera_and_only_it(arm):
-    from twin.ecs import update_camera
     from twin.math import look_at
+    from twin.scene import update_camera
 
     scene, hr = arm
     cam = scene.world.get(scene.camera, Camera)

@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 from render_helpers import tube_skeleton
 
-from twin.animation import AnimationPlayer, AnimationSystem, Clip, Track
+from twin.animation import AnimationPlayer, Clip, Track
 from twin.animation.clipfile import load_clip
 from twin.assets.model import Material
-from twin.ecs import Camera, Light, Rig, TransformSystem, World
+from twin.ecs import World
 from twin.errors import TwinError
 from twin.render import gui as panels
 from twin.render.components import RenderSettings
 from twin.render.gui import KEYS, ViewerController, draw_gui
+from twin.scene import AnimationSystem, Camera, Light, Rig, TransformSystem
 
 
 @pytest.fixture

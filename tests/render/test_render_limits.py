@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from twin.cli import main
+from twin.cli.main import main
 
 SMALL = ["--size", "64x48", "--samples", "0"]
 

@@ -9,9 +9,9 @@ import pytest
 
 from twin.app import build_scene
 from twin.assets import load_model
-from twin.ecs import Camera, Rig
 from twin.render.components import Hidden
 from twin.render.headless import HeadlessRenderer
+from twin.scene import Camera, Rig
 
 W, H = 160, 120
 SIX_ARM = Path(__file__).resolve().parents[1] / "data" / "descriptions" / "six_arm.urdf"

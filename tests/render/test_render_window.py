@@ -9,7 +9,7 @@ import os
 import numpy as np
 import pytest
 
-from twin.ecs import Rig
+from twin.scene import Rig
 
 pytestmark = pytest.mark.xvfb
 

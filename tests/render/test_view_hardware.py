@@ -12,10 +12,10 @@ import time
 import numpy as np
 import pytest
 
-from twin.ecs import Rig
 from twin.hardware.config import load_config
 from twin.hardware.sim import SimBusProcess
 from twin.render import Ghost
+from twin.scene import Rig
 
 pytestmark = pytest.mark.xvfb
 

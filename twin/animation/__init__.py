@@ -1,14 +1,13 @@
 """Keyframe animation: skeletons and poses, clips and their sampling, playback."""
 
 from twin.animation.clip import INTERPOLATIONS, Clip, ClipError, ClipSampler, Track, sampler_for
-from twin.animation.player import LOOP_MODES, AnimationPlayer, AnimationSystem, clip_time
+from twin.animation.player import LOOP_MODES, AnimationPlayer, clip_time
 from twin.animation.skeleton import Pose, Skeleton, SkeletonError
 
 __all__ = [
     "INTERPOLATIONS",
     "LOOP_MODES",
     "AnimationPlayer",
-    "AnimationSystem",
     "Clip",
     "ClipError",
     "ClipSampler",

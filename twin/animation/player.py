@@ -1,12 +1,10 @@
-"""Playback: the AnimationPlayer component and the AnimationSystem.
+"""Playback: the AnimationPlayer component (its state one row of floats).
 
 Data (Clip) and playback (player) are separate, as three.js's AnimationClip and
 AnimationAction are. The playhead advances by wall-clock dt × speed, so an
 animation runs at the same speed whatever the frame rate."""
 
 from __future__ import annotations
-
-import weakref
 
 import numpy as np
 
@@ -15,7 +13,7 @@ from twin.animation.skeleton import Pose, Skeleton
 
 LOOP_MODES = ("once", "repeat", "pingpong")
 # a player's state is one row of floats: playhead, speed, playing (1/0), loop (index)
-_PLAYHEAD, _SPEED, _PLAYING, _LOOP = range(4)
+PLAYHEAD, SPEED, PLAYING, LOOP = range(4)
 _ONCE, _PINGPONG = LOOP_MODES.index("once"), LOOP_MODES.index("pingpong")
 
 
@@ -51,15 +49,15 @@ def clip_times(playheads: np.ndarray, duration: float, loops) -> np.ndarray:
 def advance_players(state: np.ndarray, duration: float, dt: float) -> None:
     """Advance players' state rows (n, 4) by dt × speed where playing, in place; a
     'once' player stops at the end it runs into."""
-    playhead, speed = state[:, _PLAYHEAD], state[:, _SPEED]
-    playing = state[:, _PLAYING] != 0
+    playhead, speed = state[:, PLAYHEAD], state[:, SPEED]
+    playing = state[:, PLAYING] != 0
     np.add(playhead, dt * speed, out=playhead, where=playing)
-    once = playing & (state[:, _LOOP] == _ONCE)
+    once = playing & (state[:, LOOP] == _ONCE)
     if once.any():
         forward = speed >= 0
         ended = once & ((forward & (playhead >= duration)) | (~forward & (playhead <= 0)))
         playhead[ended] = np.clip(playhead[ended], 0.0, duration)
-        state[ended, _PLAYING] = 0.0
+        state[ended, PLAYING] = 0.0
 
 
 def _loop_index(loop: str) -> int:
@@ -96,35 +94,35 @@ class AnimationPlayer:
 
     @property
     def playhead(self) -> float:
-        return float(self._state[_PLAYHEAD])
+        return float(self._state[PLAYHEAD])
 
     @playhead.setter
     def playhead(self, value: float) -> None:
-        self._state[_PLAYHEAD] = value
+        self._state[PLAYHEAD] = value
 
     @property
     def speed(self) -> float:
-        return float(self._state[_SPEED])
+        return float(self._state[SPEED])
 
     @speed.setter
     def speed(self, value: float) -> None:
-        self._state[_SPEED] = value
+        self._state[SPEED] = value
 
     @property
     def playing(self) -> bool:
-        return bool(self._state[_PLAYING])
+        return bool(self._state[PLAYING])
 
     @playing.setter
     def playing(self, value: bool) -> None:
-        self._state[_PLAYING] = bool(value)
+        self._state[PLAYING] = bool(value)
 
     @property
     def loop(self) -> str:
-        return LOOP_MODES[int(self._state[_LOOP])]
+        return LOOP_MODES[int(self._state[LOOP])]
 
     @loop.setter
     def loop(self, value: str) -> None:
-        self._state[_LOOP] = _loop_index(value)
+        self._state[LOOP] = _loop_index(value)
 
     @property
     def time(self) -> float:
@@ -155,77 +153,3 @@ class AnimationPlayer:
     def sample(self, skeleton: Skeleton, at: float | None = None) -> Pose:
         """The pose at clip time `at` (default: the current time)."""
         return self.sampler(skeleton).sample(self.time if at is None else at)
-
-
-class AnimationSystem:
-    """Advances every player by dt and writes its pose into the entity's Rig.
-
-    Players of the same clip on the same skeleton are a group (player_groups): their
-    states are rows of one array, advanced together, and they are sampled together,
-    in one vectorised call for all their times, straight into their rigs' batch (the
-    contiguous pose array their Rig.pose arrays are views of)."""
-
-    order = 50
-
-    def update(self, world, dt: float) -> None:
-        for group in player_groups(world):
-            group.update(dt)
-
-
-_groups: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def player_groups(world) -> list[_PlayerGroup]:
-    """The World's player groups, rebuilt when its structure changed, and shared by
-    every AnimationSystem of the World: a player's state is a row of its group's
-    array, so a second system with groups of its own would leave the first advancing
-    rows that no player reads any more."""
-    from twin.ecs.batch import rig_batches
-    from twin.ecs.components import Rig
-
-    cached = _groups.get(world)
-    if cached is not None and cached[0] == world.version:
-        return cached[1]
-    batches = rig_batches(world)
-    found: dict[tuple[int, int], tuple[list, list, list]] = {}
-    for e, player, rig in world.query(AnimationPlayer, Rig):
-        g = found.setdefault((id(player.clip), id(rig.skeleton)), ([], [], []))
-        g[0].append(player)
-        g[1].append(rig)
-        g[2].append(batches[id(rig.skeleton)].rows[int(e)])
-    groups = [
-        _PlayerGroup(players, rigs[0], batches[id(rigs[0].skeleton)], np.array(rows))
-        for players, rigs, rows in found.values()
-    ]
-    _groups[world] = (world.version, groups)
-    return groups
-
-
-class _PlayerGroup:
-    """Players of one clip on rigs of one skeleton: their states in one array (each
-    player's state a view of its row) and where their rigs' poses are in the batch."""
-
-    def __init__(self, players: list[AnimationPlayer], rig, batch, rows: np.ndarray):
-        self.players, self.rig, self.batch, self.rows = players, rig, batch, rows
-        self.whole = len(rows) == len(batch) and bool(np.all(rows == np.arange(len(batch))))
-        self.state = np.array([p._state for p in players])
-        for p, row in zip(players, self.state, strict=True):
-            p._state = row
-        self.sampler: ClipSampler | None = None
-
-    def update(self, dt: float) -> None:
-        clip = self.players[0].clip
-        duration = clip.duration
-        advance_players(self.state, duration, dt)
-        times = clip_times(self.state[:, _PLAYHEAD], duration, self.state[:, _LOOP])
-        self.sampler = sampler_for(clip, self.rig.skeleton, self.sampler)
-        if len(self.players) == 1:
-            self.sampler.sample_into(times[0], self.rig.pose)
-        elif self.whole:
-            self.sampler.sample_many(times, out=self.batch.pose)
-        else:
-            poses = self.sampler.sample_many(times)
-            pose = self.batch.pose
-            pose.translations[self.rows] = poses.translations
-            pose.rotations[self.rows] = poses.rotations
-            pose.scales[self.rows] = poses.scales

@@ -8,8 +8,9 @@ import copy
 
 from twin.assets.components import MeshRef
 from twin.assets.model import Model
-from twin.ecs import GlobalTransform, JointRef, Rig, Transform, World
+from twin.ecs import World
 from twin.ecs.world import EcsError, Entity
+from twin.scene import GlobalTransform, JointRef, Rig, Transform
 
 
 def spawn_model(

@@ -62,7 +62,7 @@ def _cpu_s(pid: int) -> float:
 
 
 def _host(config, skeleton, device, baud, rate):
-    from twin.hardware.host import ArmHostClient
+    from twin.hardware.host.host import ArmHostClient
 
     return ArmHostClient(config, skeleton, port=device, baudrate=baud, rate_hz=rate)
 
@@ -97,7 +97,7 @@ def _drive_hz(config, skeleton, clip, baud: int, seconds: float) -> tuple[float,
 
 def _bus_only_hz(config, baud: int, seconds: float) -> float:
     """Cycles per second of DynamixelBus alone: fixed goals written, positions read."""
-    from twin.hardware.bus import DynamixelBus
+    from twin.hardware.dxl.bus import DynamixelBus
 
     with _sim(config, baud) as sim, DynamixelBus(sim.device, baud, config.servo_ids) as bus:
         bus.check_servos()
@@ -115,7 +115,7 @@ def _plain_sdk(ids, baud: int, seconds: float) -> tuple[float, float]:
     """(cycles per second, CPU µs per cycle) of the bare SDK loop."""
     from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler
 
-    from twin.hardware.bus import _Port
+    from twin.hardware.dxl.bus import _Port
     from twin.hardware.sim import SimBusProcess
 
     with SimBusProcess(ids, baudrate=baud, true_timing=True, return_delay=0) as sim:
@@ -148,7 +148,7 @@ def _with_render(
     config, skeleton, clip, seconds: float, process: bool, realtime: str = "auto"
 ) -> dict[str, float]:
     """A 100 Hz drive while this process renders the arm as fast as it can."""
-    from twin.hardware.host import make_hardware
+    from twin.hardware.host.host import make_hardware
     from twin.render.headless import HeadlessRenderer, default_scene
 
     scene = default_scene()
@@ -222,7 +222,7 @@ def _estop_ms(config, skeleton, clip, repeats: int) -> float:
 def _goal_compute_us(config, skeleton, clip, joint_value_clips: bool, cycles: int) -> float:
     """CPU µs per call of the controller's goal computation, 1 ms cycles at rate 0 (the
     computation touches no bus: there is none)."""
-    from twin.hardware.controller import DriveController
+    from twin.hardware.drive.controller import DriveController
 
     clock = [0.0]
     ctl = DriveController(config, None, 0, skeleton, lambda: clock[0], joint_value_clips)
@@ -237,8 +237,8 @@ def _goal_compute_us(config, skeleton, clip, joint_value_clips: bool, cycles: in
 def run(quick: bool = False) -> dict[str, float]:
     from twin.animation.clipfile import load_clip
     from twin.assets import load_model
-    from twin.hardware.bus import bus_limit_hz
     from twin.hardware.config import load_config
+    from twin.hardware.dxl.bus import bus_limit_hz
 
     config = load_config()
     skeleton = load_model().skeleton

@@ -48,8 +48,8 @@ def _timed_frames(world, ctx, frames: int, warmup: int = 2, dt: float = 1 / 60):
 def _grid_scene(n: int):
     from twin.animation import AnimationPlayer
     from twin.assets import spawn_model
-    from twin.ecs import Camera, Transform
     from twin.render.headless import default_scene, frame_camera
+    from twin.scene import Camera, Transform
 
     scene = default_scene()
     world, model = scene.world, scene.model

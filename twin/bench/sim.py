@@ -65,9 +65,9 @@ def _ping_us(virtual: bool, n: int) -> tuple[float, float]:
 
 def _drive_cycle_us(quick: bool) -> tuple[float, float]:
     """(CPU µs the simulator takes per drive cycle, the wire limit of that cycle at 4 Mbps)."""
-    from twin.hardware import packet as p
-    from twin.hardware.bus import bus_limit_hz
-    from twin.hardware.control_table import ITEM
+    from twin.hardware.dxl import packet as p
+    from twin.hardware.dxl.bus import bus_limit_hz
+    from twin.hardware.dxl.control_table import ITEM
     from twin.hardware.sim import VirtualClock, make_bus
 
     ids = (11, 12, 13, 14, 15)

@@ -1,20 +1,8 @@
-"""Entity-Component-System scene: World, components, core systems."""
+"""The Entity-Component-System kernel: World, entities, components, systems in stages.
 
-from twin.ecs.components import Camera, GlobalTransform, JointRef, Light, Rig, Transform
-from twin.ecs.systems import CameraSystem, TransformSystem, update_camera
+It imports nothing of twin but math (and the base error type): what a scene is made
+of (transforms, rigs, cameras, lights) lives in twin.scene, above it."""
+
 from twin.ecs.world import EcsError, Entity, World
 
-__all__ = [
-    "Camera",
-    "CameraSystem",
-    "EcsError",
-    "Entity",
-    "GlobalTransform",
-    "JointRef",
-    "Light",
-    "Rig",
-    "Transform",
-    "TransformSystem",
-    "World",
-    "update_camera",
-]
+__all__ = ["EcsError", "Entity", "World"]

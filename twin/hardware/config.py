@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import ConfigError, ConfigFileError
-from twin.hardware import control_table as ct
-from twin.hardware.control_table import ITEM
-from twin.hardware.realtime import REALTIME
+from twin.hardware.drive.realtime import REALTIME
+from twin.hardware.dxl import control_table as ct
+from twin.hardware.dxl.control_table import ITEM
 from twin.paths import data_path
 from twin.recovery import save_or_recover
 
@@ -103,7 +103,9 @@ class ArmConfig:
     on_exit: str = "torque_off"  # or "hold"
     max_comm_failures: int = 5  # consecutive failed cycles before the fault state
     watchdog_s: float = 0.25  # hold position when no fresh pose arrives for this long
-    realtime: str = "auto"  # the arm host's scheduling: auto, on, off (twin.hardware.realtime)
+    realtime: str = (
+        "auto"  # the arm host's scheduling: auto, on, off (twin.hardware.drive.realtime)
+    )
     model: Path | None = None  # the rig this map is for (the file's `model`); None: bundled
     # where the model's ROS packages live ([package_paths] NAME = "dir"), for package://
     package_paths: dict[str, Path] = field(default_factory=dict)

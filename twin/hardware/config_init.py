@@ -16,10 +16,10 @@ import math
 import sys
 from pathlib import Path
 
-from twin.checks import baud_rate
+from twin.cli.checks import baud_rate
 from twin.errors import ConfigError
-from twin.hardware import control_table as ct
 from twin.hardware.config import POSITION_RANGE, parse_config
+from twin.hardware.dxl import control_table as ct
 
 #: Estimated servo radians per metre of a prismatic joint's slide: a 15 mm pinion
 #: radius (ROBOTIS's OpenMANIPULATOR-X gripper library uses 0.015 m per radian).
@@ -222,7 +222,7 @@ def write_joint_map(
     and package_paths ({NAME: folder}, written as [package_paths]) are named relative
     to out."""
     from twin.fileio import atomic_write_text
-    from twin.hardware.joint_map import JointMap
+    from twin.hardware.drive.joint_map import JointMap
 
     out = Path(out)
     if out.exists() and not force:
@@ -292,15 +292,15 @@ def register(sub) -> None:
     )
     init.add_argument("--out", type=Path, required=True, metavar="FILE", help="config to write")
     init.add_argument("--force", action="store_true", help="replace an existing file")
-    from twin.assets.model_args import add_package_path_argument
+    from twin.cli.args import add_package_path_argument
 
     add_package_path_argument(init)
     init.set_defaults(func=run_init)
 
 
 def run_init(args) -> int:
-    from twin.assets.model_args import load_model_arg
     from twin.assets.packages import parse_package_paths
+    from twin.cli.args import load_model_arg
 
     model = load_model_arg(args.model, args)
     ids = parse_ids(args.ids)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from twin.ecs.components import Rig
+from twin.scene.components import Rig
 
 
 class MeasuredPoseSystem:

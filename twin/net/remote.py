@@ -263,7 +263,7 @@ class RemoteArm:
     # ------------------------------------------------------------------ ECS hook
 
     def update(self, world, dt: float) -> None:
-        from twin.ecs.components import Rig
+        from twin.scene.components import Rig
 
         if self.rig is None:
             for e, _ in world.query(Rig):

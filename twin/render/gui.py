@@ -15,10 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from twin.animation import LOOP_MODES, AnimationPlayer
-from twin.ecs import Camera, Light, Rig, World
+from twin.ecs import World
 from twin.errors import TwinError
 from twin.render.camera import OrbitCamera
 from twin.render.components import Ghost, RenderSettings
+from twin.scene import Camera, Light, Rig
 
 FRAME_STEP = 1.0 / 30.0
 

@@ -16,14 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.animation import AnimationPlayer, AnimationSystem
-from twin.ecs import Camera, TransformSystem, World
+from twin.animation import AnimationPlayer
+from twin.ecs import World
 from twin.render.camera import OrbitCamera
 from twin.render.components import RenderSettings
 from twin.render.context import create_headless_context, release_headless_context
 from twin.render.renderer import Renderer
 from twin.render.scene import SceneIndex, scene_bounds
 from twin.render.system import RenderSystem
+from twin.scene import AnimationSystem, Camera, TransformSystem
 
 
 @dataclass

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.ecs import Camera, Light, Rig, World, update_camera
+from twin.ecs import World
 from twin.render.components import Ghost, Hidden, Stage
 from twin.render.renderer import Lighting, RigDraw, View
+from twin.scene import Camera, Light, Rig, update_camera
 
 
 def _mesh_components():
@@ -48,8 +49,8 @@ class SceneIndex:
         return by_rig
 
     def _build_plan(self, world: World) -> None:
-        from twin.ecs.batch import rig_batches
         from twin.render.renderer import MaterialParams
+        from twin.scene.batch import rig_batches
 
         MeshRef, Material = _mesh_components()
         batches = rig_batches(world)

@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 
-from twin.animation import AnimationSystem
-from twin.ecs import CameraSystem, TransformSystem, World
+from twin.ecs import World
 from twin.errors import RenderError
 from twin.render.context import INSTALL_HINT, before_window, create_window_context
 from twin.render.gui import ViewerController, draw_gui
 from twin.render.renderer import Renderer
 from twin.render.system import RenderSystem
+from twin.scene import AnimationSystem, CameraSystem, TransformSystem
 
 
 def _ensure_systems(world: World) -> None:

@@ -16,7 +16,7 @@
 ``twin sim-bus`` (or ``python -m twin.hardware.sim``) serves one from the command line.
 """
 
-from twin.hardware.control_table import (
+from twin.hardware.dxl.control_table import (
     HARDWARE_ERROR_NAMES,
     HW_ELECTRICAL_SHOCK,
     HW_INPUT_VOLTAGE,
@@ -29,7 +29,7 @@ from twin.hardware.control_table import (
     ModelSpec,
     model_spec,
 )
-from twin.hardware.packet import CrcMismatch, Packet, PacketError, PacketParser
+from twin.hardware.dxl.packet import CrcMismatch, Packet, PacketError, PacketParser
 from twin.hardware.sim.bus import (
     DEFAULT_BAUDRATE,
     DEFAULT_IDS,

@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> int:
             spec.get("realtime", False),
         )
         return 0
-    from twin.cli import main as cli_main
+    from twin.cli.main import main as cli_main
 
     return cli_main(["sim-bus", *argv])
 

@@ -16,8 +16,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from twin.errors import HardwareError
-from twin.hardware import control_table as ct
-from twin.hardware import packet as p
+from twin.hardware.dxl import control_table as ct
+from twin.hardware.dxl import packet as p
 from twin.hardware.sim.servo import Clock, SimServo
 
 DEFAULT_IDS = (11, 12, 13, 14, 15)  # the OpenMANIPULATOR-X

@@ -26,7 +26,7 @@ from __future__ import annotations
 import select
 import time
 
-from twin.hardware.bus import _Port
+from twin.hardware.dxl.bus import _Port
 
 _WALL_LIMIT_S = 10.0  # a server that stops answering altogether: give up waiting for it
 

@@ -42,8 +42,13 @@ from collections.abc import Callable, Iterable
 from multiprocessing.connection import Connection
 
 from twin.errors import HardwareError
-from twin.hardware import packet as p
-from twin.hardware.realtime import SIM_PRIORITY, Scheduling, check_realtime, set_thread_priority
+from twin.hardware.drive.realtime import (
+    SIM_PRIORITY,
+    Scheduling,
+    check_realtime,
+    set_thread_priority,
+)
+from twin.hardware.dxl import packet as p
 from twin.hardware.sim.bus import DEFAULT_BAUDRATE, DEFAULT_IDS, DEFAULT_MODEL, SimBus, make_bus
 from twin.hardware.sim.clock import VirtualClock
 
@@ -541,7 +546,7 @@ class SimBusProcess:
             }
         )
         cmd = [sys.executable, "-m", "twin.hardware.sim", "--control-fd", str(theirs.fileno())]
-        # a session of its own, as the arm host has (twin.hardware.host): its own share of
+        # a session of its own, as the arm host has (twin.hardware.host.host): its own share of
         # the CPU where the kernel groups tasks by session
         self._proc = subprocess.Popen(
             [*cmd, "--spec", spec],

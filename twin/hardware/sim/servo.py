@@ -40,8 +40,8 @@ import struct
 import time
 from collections.abc import Callable
 
-from twin.hardware import control_table as ct
-from twin.hardware import packet as p
+from twin.hardware.dxl import control_table as ct
+from twin.hardware.dxl import packet as p
 
 Clock = Callable[[], float]
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.checks import integer, number
+from twin.cli.checks import integer, number
 from twin.errors import ConfigError, RenderError
 
 
@@ -91,7 +91,7 @@ def _arms(text: str) -> int:
 
 
 def _add_scene_args(p) -> None:
-    from twin.assets.model_args import add_model_arguments
+    from twin.cli.args import add_model_arguments
 
     add_model_arguments(p)
     p.add_argument(
@@ -188,7 +188,7 @@ def register(sub) -> None:
         help="what the servos do (default: drive when --sim or --port is given; mirror "
         "with --connect)",
     )
-    from twin.net.commands import add_connect_argument
+    from twin.cli.serve import add_connect_argument
 
     add_connect_argument(bus)
     view.set_defaults(func=run_view)
@@ -345,9 +345,9 @@ def parse_pose(text: str, skeleton):
 
 
 def _apply_camera(args, scene, aspect: float) -> None:
-    from twin.ecs import Camera
     from twin.render.camera import clip_planes
     from twin.render.headless import frame_camera
+    from twin.scene import Camera
 
     cam = scene.world.get(scene.camera, Camera)
     cam.fovy = math.radians(args.fov)
@@ -385,10 +385,10 @@ def _apply_camera(args, scene, aspect: float) -> None:
 
 def run_render(args) -> int:
     from twin.app import build_scene, model_from_args
-    from twin.ecs import Rig
     from twin.render.components import RenderSettings
     from twin.render.headless import HeadlessRenderer
     from twin.render.video import Progress, check_output, save_png, write_frames
+    from twin.scene import Rig
 
     out = Path(args.out)
     ranged = args.start is not None
@@ -447,7 +447,7 @@ def _warn_outside_limits(scene, args) -> None:
     from twin.animation import AnimationPlayer
     from twin.animation.clip import Clip, Track
     from twin.animation.limits import clip_outside_limits
-    from twin.ecs import Rig
+    from twin.scene import Rig
 
     limits = getattr(scene.model, "joint_limits", None) or {}
     if not limits:
@@ -487,7 +487,7 @@ def run_view(args) -> int:
         args.model = args.model_file
 
     if args.connect:  # the arm `twin serve` serves, instead of a port
-        from twin.net.commands import remote_hook
+        from twin.cli.serve import remote_hook
 
         return _view(args, remote_hook(args, args.mode or "mirror"))
     mode = args.mode or ("drive" if (args.sim or args.port) else None)

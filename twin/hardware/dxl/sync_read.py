@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from twin.hardware import packet as p
+from twin.hardware.dxl import packet as p
 
 
 class SyncRead:

@@ -3,7 +3,7 @@
 DynamixelBus (dynamixel-sdk over a serial port) implements it; so can a bus in memory for
 tests of the controller's state machine without a pseudo-terminal, or another servo
 family's bus. Failures are BusError (servo_id None when the whole bus failed) and
-ServoHardwareError (a servo's alert bit), both from twin.hardware.bus.
+ServoHardwareError (a servo's alert bit), both from twin.hardware.dxl.bus.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 if TYPE_CHECKING:
     import threading
 
-    from twin.hardware.bus import ReadResult, ServoInfo
+    from twin.hardware.dxl.bus import ReadResult, ServoInfo
 
 
 @runtime_checkable

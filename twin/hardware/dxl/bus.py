@@ -41,11 +41,11 @@ from dynamixel_sdk import (
 )
 
 from twin.errors import HardwareError
-from twin.hardware import control_table as ct
-from twin.hardware import packet as p
-from twin.hardware.control_table import ITEM, Item
-from twin.hardware.port_lock import PortLock, make_exclusive
-from twin.hardware.sync_read import FastSyncRead, SyncRead
+from twin.hardware.dxl import control_table as ct
+from twin.hardware.dxl import packet as p
+from twin.hardware.dxl.control_table import ITEM, Item
+from twin.hardware.dxl.port_lock import PortLock, make_exclusive
+from twin.hardware.dxl.sync_read import FastSyncRead, SyncRead
 
 # Profile units (velocity-based profile, Drive Mode bit 2 clear).
 PROFILE_VELOCITY_UNIT = ct.RAD_S_PER_VELOCITY_UNIT  # rad/s per unit (0.229 rpm)

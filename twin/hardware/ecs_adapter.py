@@ -2,7 +2,7 @@
 servos to the rig (mirror), in this process.
 
 It puts three parts together: a DynamixelBus (a ServoBus), a DriveController (the
-cycles, transitions and safety; its state machine is twin.hardware.states) and a
+cycles, transitions and safety; its state machine is twin.hardware.drive.states) and a
 BusWorker (the thread that runs the cycles at a fixed rate, config bus.rate_hz,
 default 100 Hz; rate_hz=0 runs as fast as the bus allows). The worker samples the
 animation by clock time itself, so bus rate and frame rate are independent: update()
@@ -34,12 +34,12 @@ from twin.animation.clip import Clip
 from twin.animation.player import AnimationPlayer
 from twin.animation.skeleton import Pose, Skeleton
 from twin.errors import HardwareError, TwinError
-from twin.hardware.bus import DynamixelBus
 from twin.hardware.config import ArmConfig
-from twin.hardware.controller import MAX_ASAP_DT, DriveController, Source
-from twin.hardware.servo_bus import ServoBus
-from twin.hardware.states import DriveState, Mode, parse_mode
-from twin.hardware.worker import BusWorker
+from twin.hardware.drive.controller import MAX_ASAP_DT, DriveController, Source
+from twin.hardware.drive.states import DriveState, Mode, parse_mode
+from twin.hardware.drive.worker import BusWorker
+from twin.hardware.dxl.bus import DynamixelBus
+from twin.hardware.dxl.servo_bus import ServoBus
 
 MODES = tuple(m.value for m in Mode)
 STATES = tuple(s.value for s in DriveState)
@@ -318,7 +318,7 @@ def publish_rig(hw, world) -> Source | None:
     """The ECS side of a hardware system (in this process or an arm host's client): find
     the rig, bind its skeleton, in mirror pose it from the measurement, else return what
     drive should play (the rig's playing clip, or its pose)."""
-    from twin.ecs.components import Rig
+    from twin.scene.components import Rig
 
     if hw.rig is None:
         for e, _ in world.query(Rig):

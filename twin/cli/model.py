@@ -11,7 +11,8 @@ from twin.assets.components import MeshRef
 from twin.assets.importer import default_model_path
 from twin.assets.model import Material, Model
 from twin.assets.spawn import spawn_model
-from twin.ecs import GlobalTransform, JointRef, Rig, Transform, World
+from twin.ecs import World
+from twin.scene import GlobalTransform, JointRef, Rig, Transform
 
 #: Components `model show` names on each entity, in this order.
 _SHOWN = (Transform, Rig, JointRef, GlobalTransform, MeshRef, Material)
@@ -50,7 +51,7 @@ def register(sub) -> None:
         default=None,
         help=f"model file (default: the bundled {default_model_path().name})",
     )
-    from twin.assets.model_args import add_package_path_argument
+    from twin.cli.args import add_package_path_argument
 
     add_package_path_argument(show)
     show.set_defaults(func=run_show)
@@ -228,7 +229,7 @@ def model_report(model: Model) -> list[str]:
 
 
 def run_show(args) -> int:
-    from twin.assets.model_args import load_model_arg
+    from twin.cli.args import load_model_arg
 
     model = load_model_arg(args.file, args)
     print("\n".join(model_report(model)))

@@ -46,12 +46,12 @@ from twin.animation.clip import Clip
 from twin.animation.skeleton import Pose, Skeleton
 from twin.errors import HardwareError
 from twin.exit_guard import exit_guard
-from twin.hardware import port_lock
 from twin.hardware.config import ArmConfig
-from twin.hardware.controller import Source
-from twin.hardware.port_lock import command_line
-from twin.hardware.realtime import Scheduling, check_realtime, parse_realtime
-from twin.hardware.states import DriveState, Mode, parse_mode
+from twin.hardware.drive.controller import Source
+from twin.hardware.drive.realtime import Scheduling, check_realtime, parse_realtime
+from twin.hardware.drive.states import DriveState, Mode, parse_mode
+from twin.hardware.dxl import port_lock
+from twin.hardware.dxl.port_lock import command_line
 
 RING = 1024  # cycles kept for a recorder between two reads
 FAULT_BYTES = 4096
@@ -119,7 +119,7 @@ class HostSpec:
     parent_pid: int
     parent_command: str  # the parent as a user names it ('twin drive'): the port lock's owner
     shm_name: str
-    realtime: str  # bus.realtime: auto, on, off (twin.hardware.realtime)
+    realtime: str  # bus.realtime: auto, on, off (twin.hardware.drive.realtime)
 
 
 # ---------------------------------------------------------------------- shared status
@@ -220,7 +220,7 @@ def host_main(conn, spec: HostSpec) -> None:
     """Entry of the arm host process."""
     from multiprocessing import resource_tracker
 
-    from twin.hardware.system import HardwareSystem
+    from twin.hardware.ecs_adapter import HardwareSystem
 
     shm = shared_memory.SharedMemory(name=spec.shm_name)
     resource_tracker.unregister(shm._name, "shared_memory")  # the parent's to unlink
@@ -438,8 +438,8 @@ class ArmHostClient:
         rig=None,
         clock: Callable[[], float] = time.perf_counter,
     ):
-        from twin.hardware.bus import DynamixelBus
-        from twin.hardware.controller import DriveController
+        from twin.hardware.drive.controller import DriveController
+        from twin.hardware.dxl.bus import DynamixelBus
 
         self.config = config
         self.port = port or config.port
@@ -501,13 +501,13 @@ class ArmHostClient:
             self.realtime,
         )
         # a fresh interpreter (not multiprocessing's spawn, which re-imports the caller's
-        # main module): python -m twin.hardware.host, the channel on an inherited socket.
+        # main module): python -m twin.hardware.host.host, the channel on an inherited socket.
         # In a session of its own: where the kernel groups tasks by session (autogroup),
         # the host gets its fair share against the caller's whole group, not against each
         # of a renderer's threads, and is woken on time without any privilege; and the
         # terminal's signals reach the caller only, which tells the host (or ends, which
         # the host sees).
-        cmd = [sys.executable, "-m", "twin.hardware.host", str(theirs.fileno())]
+        cmd = [sys.executable, "-m", "twin.hardware.host.host", str(theirs.fileno())]
         self._proc = subprocess.Popen(
             cmd, pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, start_new_session=True
         )
@@ -692,7 +692,7 @@ class ArmHostClient:
     def update(self, world, dt: float) -> None:
         """ECS hook (order 60): publish the rig's animation to the host; in mirror, pose the
         rig from the measurement; hand finished cycles to on_cycle."""
-        from twin.hardware.system import publish_rig
+        from twin.hardware.ecs_adapter import publish_rig
 
         source = publish_rig(self, world)
         if source is not None:
@@ -871,14 +871,14 @@ def make_hardware(config: ArmConfig, skeleton=None, *, process: bool | None = No
         process = server is None or server.reply_clock_for(str(port)) is None
     if process:
         return ArmHostClient(config, skeleton, **kwargs)
-    from twin.hardware.system import HardwareSystem
+    from twin.hardware.ecs_adapter import HardwareSystem
 
     kwargs.pop("realtime", None)  # the caller's own scheduling is not ours to change
     return HardwareSystem(config, skeleton, **kwargs)
 
 
 def main(argv: list[str] | None = None) -> None:
-    """python -m twin.hardware.host FD: serve the arm for the parent on socket FD."""
+    """python -m twin.hardware.host.host FD: serve the arm for the parent on socket FD."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     fd = int((argv if argv is not None else sys.argv[1:])[0])
     conn = Connection(fd)
@@ -891,6 +891,6 @@ def main(argv: list[str] | None = None) -> None:
 
 if __name__ == "__main__":
     # run as the package's module, so the channel's classes pickle under their own name
-    from twin.hardware.host import main as host_module_main
+    from twin.hardware.host.host import main as host_module_main
 
     host_module_main()

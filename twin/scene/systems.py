@@ -7,10 +7,10 @@ import weakref
 import numpy as np
 
 from twin.animation.skeleton import Pose
-from twin.ecs.batch import rig_batches, transform_rows
-from twin.ecs.components import Camera, GlobalTransform, JointRef, Rig, Transform
 from twin.ecs.world import World
 from twin.math import compose, look_at, orthographic, perspective
+from twin.scene.batch import rig_batches, transform_rows
+from twin.scene.components import Camera, GlobalTransform, JointRef, Rig, Transform
 
 
 class TransformSystem:

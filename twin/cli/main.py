@@ -16,15 +16,15 @@ from twin.errors import TwinError
 from twin.exit_guard import describe, exit_guard, exit_status
 
 COMMAND_MODULES: tuple[str, ...] = (
-    "twin.demo",
-    "twin.animation.commands",
-    "twin.assets.commands",
-    "twin.bench.command",
-    "twin.hardware.commands",
+    "twin.cli.demo",
+    "twin.cli.clip",
+    "twin.cli.model",
+    "twin.cli.bench",
+    "twin.cli.arm",
     "twin.hardware.config_init",
-    "twin.hardware.sim.command",
-    "twin.net.commands",
-    "twin.render.commands",
+    "twin.cli.sim_bus",
+    "twin.cli.serve",
+    "twin.cli.render",
 )
 
 

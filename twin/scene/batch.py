@@ -13,8 +13,8 @@ import weakref
 import numpy as np
 
 from twin.animation.skeleton import Pose, Skeleton
-from twin.ecs.components import Rig
 from twin.ecs.world import World
+from twin.scene.components import Rig
 
 
 class RigBatch:

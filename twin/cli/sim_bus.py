@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from twin.checks import baud_rate, integer, number, seconds
+from twin.cli.checks import baud_rate, integer, number, seconds
 from twin.errors import ConfigError
 from twin.hardware.sim.bus import (
     DEFAULT_BAUDRATE,

@@ -1,11 +1,11 @@
 """DriveController: one arm's drive and mirror over a ServoBus, one cycle at a time.
 
 It samples what drive plays (a clip by clock time, or a pose under the watchdog), maps
-it to ticks (a joint-value clip goes straight to ticks: twin.hardware.clip_targets),
+it to ticks (a joint-value clip goes straight to ticks: twin.hardware.drive.targets),
 limits it, and sends it; it reads present positions back; it turns torque on
 and off, applies on_exit, recovers from faults and does the emergency stop. What the
-state becomes is the state machine's (twin.hardware.states); who calls the cycles and at
-what rate is the worker's (twin.hardware.worker) or the arm host's.
+state becomes is the state machine's (twin.hardware.drive.states); who calls the cycles and at
+what rate is the worker's (twin.hardware.drive.worker) or the arm host's.
 
 One drive cycle: one sync write of goals, one sync read of present positions. The next
 goals are computed while the replies are on the wire.
@@ -29,14 +29,14 @@ from twin.animation.clip import Clip
 from twin.animation.player import clip_time
 from twin.animation.skeleton import Pose, Skeleton
 from twin.errors import HardwareError, TwinError
-from twin.hardware.bus import BusError, ServoHardwareError, hardware_error_words
-from twin.hardware.clip_targets import JointValueTargets, PoseTargets, clip_targets
 from twin.hardware.config import ArmConfig
-from twin.hardware.control_table import ITEM
-from twin.hardware.joint_map import JointMap
-from twin.hardware.safety import FaultMonitor, GoalLimiter
-from twin.hardware.servo_bus import ServoBus
-from twin.hardware.states import DriveState, DriveStateMachine, Event, Mode
+from twin.hardware.drive.joint_map import JointMap
+from twin.hardware.drive.safety import FaultMonitor, GoalLimiter
+from twin.hardware.drive.states import DriveState, DriveStateMachine, Event, Mode
+from twin.hardware.drive.targets import JointValueTargets, PoseTargets, clip_targets
+from twin.hardware.dxl.bus import BusError, ServoHardwareError, hardware_error_words
+from twin.hardware.dxl.control_table import ITEM
+from twin.hardware.dxl.servo_bus import ServoBus
 
 MAX_ASAP_DT = 0.05  # as-fast-as-possible mode: longest dt the limiter is given
 
@@ -65,7 +65,7 @@ class DriveController:
     tracking_error_deg (J,) (goal − present, servo degrees), estop_unconfirmed.
 
     joint_value_clips: interpolate joint-value clips straight to ticks where that gives
-    the pose path's numbers (twin.hardware.clip_targets); False samples every clip's pose
+    the pose path's numbers (twin.hardware.drive.targets); False samples every clip's pose
     (the reference the direct path is tested and benchmarked against)."""
 
     def __init__(

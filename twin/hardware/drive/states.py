@@ -1,6 +1,6 @@
 """The drive controller's state machine: modes, states, events and the transition table.
 
-Pure: no bus, no threads, no clock. The controller (twin.hardware.controller) does the bus
+Pure: no bus, no threads, no clock. The controller (twin.hardware.drive.controller) does the bus
 work of a transition and then fires its event here; what the state becomes is decided by
 TRANSITIONS alone, so every path is visible in one table and tested without a port.
 

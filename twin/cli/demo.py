@@ -183,7 +183,7 @@ def run_demo(
     from twin.app import check_clip, resolve_clip
     from twin.assets import load_model
     from twin.hardware.config import load_config
-    from twin.hardware.joint_map import JointMap
+    from twin.hardware.drive.joint_map import JointMap
 
     if duration <= 0:
         raise TwinError(f"--duration must be > 0 seconds, got {duration:g}")
@@ -242,7 +242,7 @@ def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
     """Run the ECS (animation + hardware + transforms) in real time; record."""
     from twin.animation import AnimationPlayer
     from twin.app import attach_hardware, build_scene, stop_hardware
-    from twin.hardware.commands import exit_words
+    from twin.cli.arm import exit_words
 
     scene = build_scene(model, clip, player={"loop": "repeat", "playing": False})
     world, arm = scene.world, scene.rig
@@ -338,7 +338,7 @@ def _move_to_start(world, hw, skeleton, clip, timeout: float = 5.0) -> None:
 def _commanded_values(model, clip, config, rec: Recording) -> np.ndarray:
     """Joint values of the clip at each recorded cycle's clip time (one vectorised call)."""
     from twin.animation import ClipSampler
-    from twin.hardware.joint_map import JointMap
+    from twin.hardware.drive.joint_map import JointMap
 
     poses = ClipSampler(clip, model.skeleton).sample_many(np.asarray(rec.cycle_clip_time))
     return JointMap(model.skeleton, config).joint_values(poses)
@@ -350,10 +350,10 @@ def _write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dic
     from twin.animation import ClipSampler
     from twin.app import build_scene
     from twin.assets import spawn_model
-    from twin.ecs import Rig, TransformSystem
     from twin.render import Ghost, Hidden
     from twin.render.headless import HeadlessRenderer
     from twin.render.video import Progress, write_frames
+    from twin.scene import Rig, TransformSystem
 
     scene = build_scene(model, clip, animate=False)
     world = scene.world
@@ -416,8 +416,8 @@ def _write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dic
 
 
 def register(sub) -> None:
-    from twin.checks import baud_rate, integer, number, seconds
-    from twin.render.commands import parse_size
+    from twin.cli.checks import baud_rate, integer, number, seconds
+    from twin.cli.render import parse_size
 
     p = sub.add_parser(
         "demo",
@@ -519,7 +519,7 @@ def run(args) -> int:
 
 
 def _run_window(args) -> int:
-    from twin.cli import main
+    from twin.cli.main import main
 
     argv = ["view", "--mode", "drive"]
     argv += ["--port", args.port] if args.port else ["--sim"]

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from twin.checks import integer, number, seconds
+from twin.cli.checks import integer, number, seconds
 from twin.errors import TwinError
 
 
@@ -41,8 +41,8 @@ def add_net_arguments(p, listen: bool) -> None:
 
 
 def register(sub) -> None:
-    from twin.assets.model_args import add_model_arguments
-    from twin.hardware.commands import add_bus_arguments
+    from twin.cli.args import add_model_arguments
+    from twin.cli.arm import add_bus_arguments
 
     p = sub.add_parser(
         "serve",
@@ -88,10 +88,10 @@ def register(sub) -> None:
 
 
 def run_serve(args: argparse.Namespace) -> int:
-    from twin.assets.model_args import load_model_for
-    from twin.hardware.commands import _interrupted, serial_port
+    from twin.cli.args import load_model_for
+    from twin.cli.arm import _interrupted, serial_port
     from twin.hardware.config import load_config
-    from twin.hardware.system import HardwareSystem
+    from twin.hardware.ecs_adapter import HardwareSystem
     from twin.net import topics
     from twin.net.arm import HardwareArm
     from twin.net.node import check_endpoint, open_session
@@ -337,10 +337,10 @@ def _record_remote(args, rec) -> None:
 
 
 def _record_local(args, rec) -> None:
-    from twin.assets.model_args import load_model_for
-    from twin.hardware.commands import serial_port
+    from twin.cli.args import load_model_for
+    from twin.cli.arm import serial_port
     from twin.hardware.config import load_config
-    from twin.hardware.system import HardwareSystem
+    from twin.hardware.ecs_adapter import HardwareSystem
     from twin.net import rmw, topics
     from twin.net.arm import HardwareArm
 

@@ -18,7 +18,7 @@ and the kernel keeps 5 % of every second for normal tasks (sched_rt_runtime_us).
 Only the cycles and the waits between them run at it. dynamixel-sdk's transactions (set-up,
 mode switches, recovery, the emergency stop) poll for their replies: a real-time thread
 polling would keep the CPU from what delivers those replies (the kernel's serial work, a
-simulator), so they run at normal priority (twin.hardware.worker).
+simulator), so they run at normal priority (twin.hardware.drive.worker).
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.checks import baud_rate, number, seconds
+from twin.cli.checks import baud_rate, number, seconds
 from twin.errors import ConfigError, HardwareError, TwinError
 from twin.exit_guard import describe, exit_status, is_emergency_stop, note
 from twin.hardware.config import (
@@ -30,7 +30,7 @@ from twin.hardware.config import (
     load_config,
     save_zero_offsets,
 )
-from twin.hardware.realtime import REALTIME
+from twin.hardware.drive.realtime import REALTIME
 
 
 def add_bus_arguments(p: argparse.ArgumentParser, streams: bool = True) -> None:
@@ -98,7 +98,7 @@ def serial_port(args, config: ArmConfig) -> Iterator[tuple[str, int]]:
 
 def _skeleton(args, config: ArmConfig):
     """The skeleton of --model, else of the config's model, else of the bundled arm."""
-    from twin.assets.model_args import load_model_for
+    from twin.cli.args import load_model_for
 
     return load_model_for(args, config).skeleton
 
@@ -178,7 +178,7 @@ def _verb(
     sub, name: str, func, help: str, description: str, streams: bool = True
 ) -> argparse.ArgumentParser:
     """A subcommand with the bus arguments, running func."""
-    from twin.assets.model_args import add_model_arguments
+    from twin.cli.args import add_model_arguments
 
     p = sub.add_parser(name, help=help, description=description)
     add_bus_arguments(p, streams)
@@ -188,7 +188,7 @@ def _verb(
 
 
 def register(sub) -> None:
-    from twin.net.commands import add_connect_argument
+    from twin.cli.serve import add_connect_argument
 
     p = _verb(
         sub,
@@ -315,7 +315,7 @@ def _parse_ids(text: str) -> list[int]:
 
 
 def _bus(config, device, baud):
-    from twin.hardware.bus import DynamixelBus
+    from twin.hardware.dxl.bus import DynamixelBus
 
     return DynamixelBus(
         device, baud, config.servo_ids, names=config.joint_names, latency_ms=config.latency_timer_ms
@@ -323,7 +323,7 @@ def _bus(config, device, baud):
 
 
 def _scan_all_rates(args, config, ids) -> int:
-    from twin.hardware.control_table import BAUD_RATES
+    from twin.hardware.dxl.control_table import BAUD_RATES
 
     rows = []
     with serial_port(args, config) as (device, baud):
@@ -393,8 +393,9 @@ def run_scan(args) -> int:
 
 
 def _world_with_rig(skeleton, clip=None):
-    from twin.animation.player import AnimationPlayer, AnimationSystem
-    from twin.ecs import Rig, World
+    from twin.animation.player import AnimationPlayer
+    from twin.ecs import World
+    from twin.scene import AnimationSystem, Rig
 
     world = World()
     arm = world.create_entity("arm")
@@ -406,8 +407,8 @@ def _world_with_rig(skeleton, clip=None):
 
 
 def _system(config, device, baud, rate=None, skeleton=None):
-    """The arm's bus loop, in an arm host process of its own (twin.hardware.host)."""
-    from twin.hardware.host import make_hardware
+    """The arm's bus loop, in an arm host process of its own (twin.hardware.host.host)."""
+    from twin.hardware.host.host import make_hardware
 
     return make_hardware(config, skeleton, port=device, baudrate=baud, rate_hz=rate)
 
@@ -427,13 +428,13 @@ def run_drive(args) -> int:
         clip = clip_from_mcap(args.from_mcap, kinds)
     else:
         clip = load_clip(args.clip)
-    from twin.hardware.joint_map import JointMap
+    from twin.hardware.drive.joint_map import JointMap
 
     sampler_for(clip, skeleton, None)  # a clip for other joints fails here, clearly
     joint_map = JointMap(skeleton, config)
     clamped = _check_clip_limits(clip, args, config, joint_map)
     if args.connect:
-        from twin.net.commands import run_remote_drive
+        from twin.cli.serve import run_remote_drive
 
         return run_remote_drive(args, clip)
     if args.rate is not None and args.rate < 0:
@@ -444,7 +445,7 @@ def run_drive(args) -> int:
         rate = "as fast as possible" if hw.rate_hz == 0 else f"{hw.rate_hz:g} Hz"
         return f"driving {clip.name!r} on {hw.bus.where()} at {rate}; Ctrl-C stops"
 
-    from twin.hardware.clip_tracking import ClipTracking
+    from twin.hardware.drive.tracking import ClipTracking
 
     # the goals are the clip limited; this measures the arm against the clip itself
     against_clip = ClipTracking(clip, joint_map)
@@ -592,7 +593,7 @@ def slow_rate_warning(measured: float, target: float) -> str:
 
 def run_mirror(args) -> int:
     if args.connect:
-        from twin.net.commands import run_remote_mirror
+        from twin.cli.serve import run_remote_mirror
 
         return run_remote_mirror(args)
     config = load_bus_config(args)
@@ -614,7 +615,7 @@ def run_record(args) -> int:
     from twin.recovery import check_writable
 
     if args.mcap is not None:
-        from twin.net.commands import run_mcap_record
+        from twin.cli.serve import run_mcap_record
 
         return run_mcap_record(args)
     if args.out is None:

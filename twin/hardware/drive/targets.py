@@ -23,7 +23,7 @@ import numpy as np
 
 from twin.animation.clip import Clip, ClipSampler
 from twin.animation.skeleton import Skeleton
-from twin.hardware.joint_map import JointMap
+from twin.hardware.drive.joint_map import JointMap
 
 # revolute keys and steps must stay this far inside a half turn (as for exact mimic
 # tracks): at exactly 180° slerp's arc and the angle read back are ambiguous

@@ -99,7 +99,7 @@ class ChoiceOfNumbers:
 
 def baud_rate() -> Callable[[str], int]:
     """A rate some DYNAMIXEL model's Baud Rate item selects (the control table's list)."""
-    from twin.hardware.control_table import BAUD_RATES
+    from twin.hardware.dxl.control_table import BAUD_RATES
 
     return ChoiceOfNumbers(BAUD_RATES, "DYNAMIXEL baud rate")
 
