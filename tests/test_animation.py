@@ -458,7 +458,7 @@ def test_sampler_matches_a_per_bone_reference_at_and_between_keys(monkeypatch, g
     sampling time for clips too big for that) give the per-bone formulas to 1e-12:
     antipodal and identical keys, times at every key, before the first and after
     the last."""
-    from twin.animation import clip as clip_module
+    from twin.animation import sampler as clip_module
     from twin.bench.anim import chain_skeleton
 
     if not gap_table:

@@ -12,6 +12,7 @@ import twin
 from twin.animation import AnimationPlayer
 from twin.app import build_scene
 from twin.render.components import Stage
+from twin.render.scene import scene_bounds
 from twin.scene import Camera, Light, Rig
 
 RENDER = Path(twin.__file__).parent / "render"
@@ -43,7 +44,7 @@ def test_build_scene_has_model_clip_camera_lights_and_frames_the_model():
     assert {light.kind for _, light in world.query(Light)} == {"ambient", "point"}
     cam = world.get(scene.camera, Camera)
     lo, hi = scene.framing  # the arm over the whole wave: wider than at any one time
-    now_lo, now_hi = scene.bounds()
+    now_lo, now_hi = scene_bounds(scene.world)
     assert np.all(lo <= now_lo + 1e-6) and np.all(hi >= now_hi - 1e-6)
     assert hi[2] - lo[2] > 2 * (now_hi[2] - now_lo[2])  # the base turn sweeps the arm
     assert np.allclose(cam.target, (lo + hi) / 2)

@@ -84,7 +84,7 @@ def test_bad_demo_arguments_are_clear(tmp_path):
 
 
 def test_recorded_arrays_have_one_row_per_cycle():
-    from twin.cli.demo import Recording, tracking_errors
+    from twin.cli.demo_report import Recording, tracking_errors
 
     rec = Recording(["a", "g"], ["revolute", "prismatic"])
     rec.cycle_present = [np.array([0.0, 0.001]), np.array([np.radians(2), 0.0])]

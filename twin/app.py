@@ -13,22 +13,37 @@ hardware code."""
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from twin.animation import AnimationPlayer
 from twin.ecs import World
-from twin.render.camera import clip_planes
+from twin.hardware.drive.exit_policy import ExitOutcome, end_hardware
+from twin.render.camera import clip_planes, frame_camera
 from twin.render.components import Stage
-from twin.render.headless import Scene, frame_camera
+from twin.render.gui.arm_controls import ArmControls
 from twin.scene import AnimationSystem, Camera, CameraSystem, Light, TransformSystem
+from twin.scene.scene import Scene
 
-#: Called with the built scene; returns what it attached (e.g. a started HardwareSystem).
-HardwareHook = Callable[[Scene], object]
+if TYPE_CHECKING:  # twin.assets stays imported inside the functions that use it, as before
+    from twin.assets import Model
+
+    #: The scene build_scene makes: a Model, and what its hardware hook attached (if any).
+    ModelScene = Scene[Model, ArmControls]
+
+
+class HardwareHook(Protocol):
+    """Called with the built scene; returns what it attached (e.g. a started
+    HardwareSystem). device and mode say which arm and how (the viewer's title)."""
+
+    device: str
+    mode: str
+
+    def __call__(self, scene: ModelScene) -> ArmControls: ...
 
 
 def build_scene(
@@ -39,7 +54,7 @@ def build_scene(
     player: dict | None = None,
     hardware: HardwareHook | None = None,
     arms: int = 1,
-) -> Scene:
+) -> ModelScene:
     """A World with the model (a path, a loaded Model, or None for the bundled arm),
     a player for clip (see resolve_clip; animate=False for none; player: options of
     the AnimationPlayer such as loop or playing), a camera framing the model, an
@@ -47,7 +62,7 @@ def build_scene(
     hardware, if given, is called last with the scene; what it returns is
     scene.hardware. arms > 1: a fleet, the model repeated on a square grid, each copy
     at its own phase of the clip (scene.rig stays the first, the one hardware uses)."""
-    from twin.assets import load_model, spawn_model
+    from twin.assets import Material, MeshRef, load_model, spawn_model
 
     if model is None or isinstance(model, str | Path):
         model = load_model(model)
@@ -73,7 +88,10 @@ def build_scene(
     )
     world.add(world.create_entity("stage"), stage_for(lo, hi))
     world.update(0.0)
-    scene = Scene(world, rig, model, clip_path, cam_e, framing=(lo, hi))
+    materials = [world.get(e, Material) for e, ref in world.query(MeshRef) if int(ref.rig) == rig]
+    scene: ModelScene = Scene(
+        world, rig, model, clip_path, cam_e, framing=(lo, hi), materials=materials
+    )
     frame_camera(cam, lo, hi)
     clip_planes(cam, lo, hi)
     if hardware is not None:
@@ -276,56 +294,32 @@ def check_clip(clip, model) -> None:
         raise ClipError(clip_mismatch(clip, model.skeleton, missing))
 
 
-def model_from_args(args, config=None):
-    """The Model of --model (with --package-path), else of the model the config names
-    (config, or the file --config gives), else the bundled arm."""
-    from twin.cli.args import load_model_for
-
-    if config is None and not getattr(args, "model", None) and getattr(args, "config", None):
-        from twin.hardware.config import load_config
-
-        config = load_config(args.config)
-    return load_model_for(args, config)
-
-
 # ------------------------------------------------------------------ hardware
 
 
-def add_hardware_arguments(group) -> None:
-    """--config, --port / --sim, --baud on a parser or argument group."""
-    from twin.cli.arm import add_bus_arguments
+class PortHook:
+    """A hook that attaches the servos on a port to a scene (see attach_hardware)."""
 
-    add_bus_arguments(group)
+    def __init__(self, config, device: str, baud, mode: str, options: dict) -> None:
+        self.config = config
+        self.device = device
+        self.baud = baud
+        self.mode = mode
+        self.options = options
 
-
-@contextlib.contextmanager
-def hardware_from_args(args, mode: str | None) -> Iterator[HardwareHook | None]:
-    """The hook for args' --config, --port / --sim and --baud (a simulated bus is
-    started for --sim and closed on exit), or None when mode is None."""
-    if mode is None:
-        yield None
-        return
-    from twin.cli.arm import load_bus_config, serial_port
-
-    config = load_bus_config(args)
-    with serial_port(args, config) as (device, baud):
-        yield hardware_hook(config, device, baud, mode)
+    def __call__(self, scene: ModelScene) -> ArmControls:
+        return attach_hardware(
+            scene, self.config, self.device, self.baud, self.mode, **self.options
+        )
 
 
-def hardware_hook(config, device, baud, mode: str, **options) -> HardwareHook:
+def hardware_hook(config, device: str, baud, mode: str, **options) -> HardwareHook:
     """A hook that attaches servos to a scene (see attach_hardware)."""
-
-    def hook(scene: Scene):
-        return attach_hardware(scene, config, device, baud, mode, **options)
-
-    hook.config = config  # type: ignore[attr-defined]
-    hook.device = device  # type: ignore[attr-defined]
-    hook.mode = mode  # type: ignore[attr-defined]
-    return hook
+    return PortHook(config, device, baud, mode, options)
 
 
 def attach_hardware(
-    scene: Scene,
+    scene: ModelScene,
     config,
     device,
     baud,
@@ -334,14 +328,16 @@ def attach_hardware(
     ghost: bool = True,
     rate_hz: float | None = None,
     on_cycle=None,
+    report_stop: Callable[[ExitOutcome], object] | None = None,
 ):
     """A HardwareSystem on the scene's rig (drive: the animation moves the servos;
     mirror: the servos pose the rig); in drive mode with ghost, a translucent second
     rig shows the pose read back from the servos. Returns the started system; if
-    starting fails (or Ctrl-C), the servos are stopped before the error goes on."""
+    starting fails (or Ctrl-C), the servos are stopped (and report_stop, if given, is
+    handed how) before the error goes on."""
     from twin.assets import spawn_model
     from twin.hardware.ghost import MeasuredPoseSystem
-    from twin.hardware.host.host import make_hardware
+    from twin.hardware.host import make_hardware
     from twin.render.components import Ghost
 
     world = scene.world
@@ -361,17 +357,18 @@ def attach_hardware(
         world.update(0.0)
         hw.set_mode(mode)
     except BaseException as exc:
-        stop_hardware(hw, exc)
+        outcome = stop_hardware(hw, exc)
+        if report_stop is not None:
+            report_stop(outcome)
         raise
     return hw
 
 
-def stop_hardware(hw, exc: BaseException | None = None) -> list[int] | None:
+def stop_hardware(hw, exc: BaseException | None = None) -> ExitOutcome:
     """Stop the servos the way the process ends (Ctrl-C: emergency stop; SIGTERM, SIGHUP,
-    an error or the end: on_exit) and report whether each confirmed it."""
-    from twin.cli.arm import stop_servos
-
-    return stop_servos(hw, exc)
+    an error or the end: on_exit). Returns what was done and which servos confirmed it
+    (twin.cli.endings.report_outcome words it)."""
+    return end_hardware(hw, exc)
 
 
 __all__ = [
@@ -380,14 +377,11 @@ __all__ = [
     "light_position",
     "stage_for",
     "HardwareHook",
-    "add_hardware_arguments",
     "attach_hardware",
     "build_scene",
     "check_clip",
     "is_bundled_arm",
     "resolve_clip",
-    "model_from_args",
-    "hardware_from_args",
     "hardware_hook",
     "stop_hardware",
 ]

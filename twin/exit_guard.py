@@ -19,8 +19,8 @@ SIGINT) stays ignored."""
 from __future__ import annotations
 
 import contextlib
+import logging
 import signal
-import sys
 import threading
 from collections.abc import Iterator
 
@@ -63,12 +63,10 @@ def describe(exc: BaseException) -> str:
 
 
 def note(message: str) -> None:
-    """Print to stderr when it can: after SIGHUP the terminal may be gone, and a message
-    that cannot be shown must not stop the clean-up that follows."""
-    try:
-        print(message, file=sys.stderr, flush=True)
-    except (OSError, ValueError):
-        pass
+    """Tell the user (the "twin" logger: stderr under the command line, see
+    twin.cli.main). After SIGHUP the terminal may be gone, and a message that cannot be
+    shown must not stop the clean-up that follows: the handler drops what it cannot write."""
+    logging.getLogger("twin").warning(message)
 
 
 class _Handler:

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from assets_kit import GltfFile, two_joint_model
 
-from twin.assets import assimp_fix
-from twin.assets.assimp_lib import ENV_VAR, assimp, find_library
-from twin.assets.selftest import check_layout
+from twin.assets.assimp import layout as assimp_fix
+from twin.assets.assimp.library import ENV_VAR, assimp, find_library
+from twin.assets.assimp.selftest import check_layout
 from twin.errors import ModelError
 from twin.math import quat_from_axis_angle
 
@@ -94,7 +94,7 @@ def test_no_library_explains_how_to_get_one(tmp_path):
 
 def test_env_var_names_the_library(tmp_path):
     lib = assimp()
-    code = "from twin.assets.assimp_lib import assimp; a = assimp(); print(a.origin, a.path)"
+    code = "from twin.assets.assimp.library import assimp; a = assimp(); print(a.origin, a.path)"
     env = dict(os.environ, **{ENV_VAR: str(lib.path)})
     out = subprocess.run(
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60

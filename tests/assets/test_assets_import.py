@@ -49,7 +49,7 @@ def test_collada_round_trip_gives_the_same_skeleton_and_weights(arm, arm_path, t
     tex = {m.name: m.texture_path for m in again.materials}
     assert tex["aluminium"] == tmp_path / "textures" / "brushed_aluminium.png"  # beside the .dae
     assert again.warnings == []
-    # COLLADA keeps no node extras, and animations are left out (see twin.assets.convert)
+    # COLLADA keeps no node extras, and animations are left out (see twin.assets.assimp.export)
     assert set(b.joint_types) == {"fixed"} and again.clips == {}
 
 

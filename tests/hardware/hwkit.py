@@ -153,7 +153,7 @@ class MemoryBus:
         self.log.append(("release",))
 
     def ping(self, sid):
-        from twin.hardware.dxl.bus import BusError, ServoInfo
+        from twin.hardware.dxl.servo_bus import BusError, ServoInfo
 
         if sid in self.silent:
             raise BusError(f"servo {sid}: ping: no reply", sid, "no reply (timeout)")
@@ -205,7 +205,7 @@ class MemoryBus:
     def receive_positions(self):
         import numpy as np
 
-        from twin.hardware.dxl.bus import ReadResult
+        from twin.hardware.dxl.servo_bus import ReadResult
 
         ok = np.array([s not in self.silent for s in self.ids])
         res = ReadResult(self.present.copy(), ok)
@@ -218,7 +218,7 @@ class MemoryBus:
         return self.receive_positions()
 
     def read_positions_strict(self):
-        from twin.hardware.dxl.bus import BusError
+        from twin.hardware.dxl.servo_bus import BusError
 
         res = self.read_positions()
         if not res.ok.all():

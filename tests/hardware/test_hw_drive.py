@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from hwkit import IDS, CycleLog, omx_skeleton, wait_until, with_joints
 
-from twin.animation.clip import sampler_for
 from twin.animation.clipfile import load_clip
 from twin.animation.player import AnimationPlayer
+from twin.animation.sampler import sampler_for
 from twin.ecs import World
 from twin.hardware.config import load_config
 from twin.hardware.drive.joint_map import JointMap

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from hwkit import IDS, omx_skeleton, wait_until
 
-from twin.animation.clip import sampler_for
 from twin.animation.clipfile import load_clip
+from twin.animation.sampler import sampler_for
 from twin.errors import HardwareError
 from twin.hardware.config import load_config
 from twin.hardware.drive.joint_map import JointMap
 from twin.hardware.drive.safety import GoalLimiter
-from twin.hardware.host.host import ArmHostClient
+from twin.hardware.host import ArmHostClient
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -118,7 +118,7 @@ def test_the_host_applies_on_exit_when_its_parent_dies(sim):
         from hwkit import omx_skeleton
         from twin.animation.clipfile import load_clip
         from twin.hardware.config import load_config
-        from twin.hardware.host.host import ArmHostClient
+        from twin.hardware.host import ArmHostClient
         hw = ArmHostClient(load_config(), omx_skeleton(), port={sim.device!r}, latency_ms=100)
         hw.start()
         hw.play(load_clip())

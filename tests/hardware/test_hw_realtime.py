@@ -18,14 +18,14 @@ from twin.animation.clipfile import load_clip
 from twin.cli.main import main
 from twin.errors import HardwareError
 from twin.hardware.config import load_config
-from twin.hardware.drive.realtime import (
+from twin.hardware.host import ArmHostClient
+from twin.hardware.realtime import (
     HOST_PRIORITY,
     SHORT_SLICE_S,
     check_realtime,
     parse_realtime,
     request_short_slice,
 )
-from twin.hardware.host.host import ArmHostClient
 from twin.hardware.sim import SimBusProcess, SimBusServer, make_bus
 
 IDS = [11, 12, 13, 14, 15]
@@ -92,7 +92,7 @@ def test_without_the_privilege_auto_runs_normally_and_on_refuses():
         """
         import os
         from twin.errors import HardwareError
-        from twin.hardware.drive.realtime import check_realtime
+        from twin.hardware.realtime import check_realtime
         got = check_realtime("auto")
         print(got.realtime, os.sched_getscheduler(0) == os.SCHED_OTHER, got.words)
         try:
@@ -114,7 +114,7 @@ def test_the_host_reports_what_it_got_and_without_the_privilege_on_does_not_star
         from hwkit import omx_skeleton
         from twin.errors import HardwareError
         from twin.hardware.config import load_config
-        from twin.hardware.host.host import ArmHostClient
+        from twin.hardware.host import ArmHostClient
         for realtime in ("auto", "on"):
             hw = ArmHostClient(load_config(), omx_skeleton(), port={sim.device!r},
                                latency_ms=100, realtime=realtime)

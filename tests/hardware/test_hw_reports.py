@@ -10,7 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from twin.cli.demo import DemoReport, JointError
+from twin.cli.demo_report import DemoReport, JointError
 from twin.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -14,7 +14,8 @@ from hwkit import omx_skeleton, with_joints
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from twin.animation.clip import Clip, Track, sampler_for
+from twin.animation.clip import Clip, Track
+from twin.animation.sampler import sampler_for
 from twin.hardware.config import JointConfig, load_config
 from twin.hardware.drive.joint_map import JointMap
 from twin.hardware.drive.safety import FaultMonitor, GoalLimiter

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from twin.hardware.dxl import control_table as ct
 from twin.hardware.dxl import packet as p
 from twin.hardware.sim import SimServo, model_spec
-from twin.hardware.sim.servo import plan_position
+from twin.hardware.sim.profile import plan_position
 
 V_UNIT = 0.229 * 4096 / 60  # ticks/s per Profile Velocity unit
 A_UNIT = 214.577 * 4096 / 3600  # ticks/s² per Profile Acceleration unit

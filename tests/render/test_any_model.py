@@ -242,7 +242,7 @@ def test_render_settings_default_encodes_srgb():
 
 
 def test_pose_free_joints_by_xyz_degrees(tmp_path):
-    from twin.cli.render import parse_pose
+    from twin.cli.scene_args import parse_pose
     from twin.errors import ConfigError
 
     path = kit.walker(tmp_path / "walker.gltf")

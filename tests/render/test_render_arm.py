@@ -8,9 +8,12 @@ import pytest
 from render_helpers import numpy_lbs
 
 from twin.animation import AnimationPlayer
+from twin.app import build_scene
 from twin.math import compose, quat_from_axis_angle
+from twin.render.camera import frame_camera
 from twin.render.components import Hidden
-from twin.render.headless import HeadlessRenderer, default_scene, frame_camera
+from twin.render.headless import HeadlessRenderer
+from twin.render.scene import scene_bounds
 from twin.scene import Camera, Light, Rig
 
 W, H = 160, 120
@@ -25,7 +28,7 @@ def hr(gl_ctx):
 
 @pytest.fixture
 def scene():
-    s = default_scene()
+    s = build_scene()
     s.world.get(s.rig, AnimationPlayer).pause()
     return s
 
@@ -127,7 +130,7 @@ def test_side_facing_the_light_is_brighter(hr, scene):
     world = scene.world
     cam = next(c for _, c in world.query(Camera))
     light = next(l for _, l in world.query(Light) if l.kind == "point")
-    lo, hi = scene.bounds()
+    lo, hi = scene_bounds(scene.world)
     light.position = (lo + hi) / 2 + np.array([0.0, 0.3, 1.5])
     hr.settings.specular_strength = 0.0
     means = {}

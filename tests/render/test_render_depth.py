@@ -8,7 +8,8 @@ import pytest
 
 from twin.assets.model import Material
 from twin.render.components import Ghost, RenderSettings
-from twin.render.renderer import Renderer, RigDraw, View, _mat_bytes
+from twin.render.frame import mat_bytes as _mat_bytes
+from twin.render.renderer import Renderer, RigDraw, View
 
 SIZE = (64, 48)
 

@@ -12,9 +12,10 @@ from twin.scene import Camera, Light
 
 @pytest.fixture(scope="module")
 def arm():
-    from twin.render.headless import HeadlessRenderer, default_scene
+    from twin.app import build_scene
+    from twin.render.headless import HeadlessRenderer
 
-    scene = default_scene()
+    scene = build_scene()
     try:
         hr = HeadlessRenderer((160, 120), samples=0)
     except RenderError as exc:

@@ -14,9 +14,8 @@ from twin.animation.clipfile import load_clip
 from twin.assets.model import Material
 from twin.ecs import World
 from twin.errors import TwinError
-from twin.render import gui as panels
 from twin.render.components import RenderSettings
-from twin.render.gui import KEYS, ViewerController, draw_gui
+from twin.render.gui import KEYS, ViewerController, draw_gui, panels
 from twin.scene import AnimationSystem, Camera, Light, Rig, TransformSystem
 
 

@@ -8,13 +8,14 @@ import moderngl
 import numpy as np
 import pytest
 
+from twin.app import build_scene
 from twin.errors import RenderError
-from twin.render.headless import HeadlessRenderer, default_scene
+from twin.render.headless import HeadlessRenderer
 
 
 @pytest.fixture(scope="module")
 def scene():
-    return default_scene()
+    return build_scene()
 
 
 def _gl_objects(renderer) -> list:

@@ -9,6 +9,7 @@ import os
 import numpy as np
 import pytest
 
+from twin.render.scene import scene_bounds
 from twin.scene import Rig
 
 pytestmark = pytest.mark.xvfb
@@ -28,10 +29,10 @@ def display(xvfb_display):
 
 @pytest.fixture(scope="module")
 def viewer(display):
-    from twin.render.headless import default_scene
+    from twin.app import build_scene
     from twin.render.window import Viewer
 
-    scene = default_scene()
+    scene = build_scene()
     v = Viewer(
         scene.world,
         scene.rig,
@@ -41,7 +42,7 @@ def viewer(display):
         clip_path=scene.clip_path,
         materials=scene.materials,
         joint_limits=scene.model.joint_limits,
-        framing=scene.bounds(),
+        framing=scene_bounds(scene.world),
     )
     yield v
     v.close()

@@ -1,7 +1,8 @@
 """Keyframe animation: skeletons and poses, clips and their sampling, playback."""
 
-from twin.animation.clip import INTERPOLATIONS, Clip, ClipError, ClipSampler, Track, sampler_for
+from twin.animation.clip import INTERPOLATIONS, Clip, ClipError, Track
 from twin.animation.player import LOOP_MODES, AnimationPlayer, clip_time
+from twin.animation.sampler import ClipSampler, sampler_for
 from twin.animation.skeleton import Pose, Skeleton, SkeletonError
 
 __all__ = [

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.animation.clip import Clip, ClipError, ClipSampler, sampler_for
+from twin.animation.clip import Clip, ClipError
+from twin.animation.sampler import ClipSampler, sampler_for
 from twin.animation.skeleton import Pose, Skeleton
 
 LOOP_MODES = ("once", "repeat", "pingpong")

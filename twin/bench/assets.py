@@ -17,7 +17,7 @@ CESIUM_MAN = ("..", "shared", "models", "CesiumMan.glb")
 
 def run(quick: bool) -> dict[str, float]:
     from twin.assets import load_model
-    from twin.assets.assimp_lib import assimp
+    from twin.assets.assimp.library import assimp
 
     assimp()  # loading the library and its self-test happen once per process
     repeat = 3 if quick else 15

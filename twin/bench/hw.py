@@ -62,7 +62,7 @@ def _cpu_s(pid: int) -> float:
 
 
 def _host(config, skeleton, device, baud, rate):
-    from twin.hardware.host.host import ArmHostClient
+    from twin.hardware.host import ArmHostClient
 
     return ArmHostClient(config, skeleton, port=device, baudrate=baud, rate_hz=rate)
 
@@ -115,7 +115,7 @@ def _plain_sdk(ids, baud: int, seconds: float) -> tuple[float, float]:
     """(cycles per second, CPU µs per cycle) of the bare SDK loop."""
     from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler
 
-    from twin.hardware.dxl.bus import _Port
+    from twin.hardware.dxl.port import BusPort as _Port
     from twin.hardware.sim import SimBusProcess
 
     with SimBusProcess(ids, baudrate=baud, true_timing=True, return_delay=0) as sim:
@@ -148,10 +148,11 @@ def _with_render(
     config, skeleton, clip, seconds: float, process: bool, realtime: str = "auto"
 ) -> dict[str, float]:
     """A 100 Hz drive while this process renders the arm as fast as it can."""
-    from twin.hardware.host.host import make_hardware
-    from twin.render.headless import HeadlessRenderer, default_scene
+    from twin.app import build_scene
+    from twin.hardware.host import make_hardware
+    from twin.render.headless import HeadlessRenderer
 
-    scene = default_scene()
+    scene = build_scene()
     renderer = HeadlessRenderer(size=(640, 480))
     scene.world.add_system(renderer.system)
     late: list[float] = []  # start − scheduled start of each cycle

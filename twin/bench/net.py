@@ -39,7 +39,7 @@ class _Mirror:
         from twin.net import rmw, topics
         from twin.net.node import RosNode, open_session
 
-        self.session = open_session((), [endpoint])
+        self.session = open_session([], [endpoint])
         self.node = RosNode(self.session, f"twin_bench_mirror_{id(self)}")
         full = np.zeros(skeleton.joint_count)
         self.sink: list[float] = []  # latencies (ms) land here
@@ -65,7 +65,7 @@ def _loopback_reference(n: int) -> float:
 
     port = _free_port()
     a = open_session([f"tcp/127.0.0.1:{port}"])
-    b = open_session((), [f"tcp/127.0.0.1:{port}"])
+    b = open_session([], [f"tcp/127.0.0.1:{port}"])
     got: list[float] = []
     done = threading.Event()
 
@@ -107,16 +107,18 @@ def run(quick: bool = False) -> dict[str, float]:
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )  # fmt: skip
+    assert host.stdout is not None  # stdout=PIPE
+    stdout = host.stdout
     mirrors: list[_Mirror] = []
     out: dict[str, float] = {}
     try:
         deadline = time.monotonic() + 60
-        for line in host.stdout:
+        for line in stdout:
             if line.startswith("serving "):
                 break
             if time.monotonic() > deadline:
                 raise RuntimeError("twin serve did not start")
-        threading.Thread(target=lambda: [None for _ in host.stdout], daemon=True).start()
+        threading.Thread(target=lambda: [None for _ in stdout], daemon=True).start()
         seconds = 0.3 if quick else 1.5
         steps = STEPS[:2] if quick else STEPS
         lock = threading.Lock()

@@ -47,11 +47,12 @@ def _timed_frames(world, ctx, frames: int, warmup: int = 2, dt: float = 1 / 60):
 
 def _grid_scene(n: int):
     from twin.animation import AnimationPlayer
+    from twin.app import build_scene
     from twin.assets import spawn_model
-    from twin.render.headless import default_scene, frame_camera
+    from twin.render.camera import frame_camera
     from twin.scene import Camera, Transform
 
-    scene = default_scene()
+    scene = build_scene()
     world, model = scene.world, scene.model
     player0 = world.get(scene.rig, AnimationPlayer)
     side = int(np.ceil(np.sqrt(n)))
@@ -71,6 +72,7 @@ def _grid_scene(n: int):
             world.add(e, player)
     world.update(0.0)
     half = (side - 1) / 2 * spacing + 0.3
+    assert scene.camera is not None  # build_scene makes one
     frame_camera(
         world.get(scene.camera, Camera),
         [-half, 0, -half],
@@ -82,8 +84,8 @@ def _grid_scene(n: int):
 
 
 def run(quick: bool = False) -> dict[str, float]:
+    from twin.app import build_scene
     from twin.render.context import create_headless_context, release_headless_context
-    from twin.render.headless import default_scene
     from twin.render.renderer import Renderer
     from twin.render.system import RenderSystem
 
@@ -93,7 +95,7 @@ def run(quick: bool = False) -> dict[str, float]:
     try:
         renderer = Renderer(ctx, size=SIZE)
 
-        scene = default_scene()
+        scene = build_scene()
         system = scene.world.add_system(RenderSystem(renderer))
         cpu, full = _timed_frames(scene.world, ctx, frames)
         scene.world.remove_system(system)

@@ -33,7 +33,7 @@ def run(args) -> int:
 
     figures, errors = run_all(only=only, quick=args.quick, progress=progress)
     if args.json:
-        out = dict(figures)
+        out: dict[str, object] = dict(figures)
         if errors:
             out["errors"] = errors
         print(json.dumps(out, indent=2, sort_keys=True))

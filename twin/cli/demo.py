@@ -12,123 +12,24 @@ viewer instead, driving and mirroring live."""
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from twin.cli.demo_report import (
+    DemoReport,
+    Recording,
+    commanded_values,
+    tracking_errors,
+    write_outputs,
+)
+from twin.cli.endings import exit_words, report_outcome
 from twin.errors import TwinError
 from twin.fileio import atomic_write_text
-
-
-@dataclass
-class Recording:
-    """What one demo run measured. Arrays of N bus cycles or F frames."""
-
-    joint_names: list[str]
-    joint_kinds: list[str]  # "revolute" | "prismatic"
-    cycle_wall: list[float] = field(default_factory=list)
-    cycle_clip_time: list[float] = field(default_factory=list)
-    cycle_present: list[np.ndarray] = field(default_factory=list)  # joint values (rad / m)
-    frame_clip_time: list[float] = field(default_factory=list)
-    frame_measured: list[object] = field(default_factory=list)  # Pose or None
-
-
-@dataclass
-class JointError:
-    name: str
-    unit: str
-    mean: float
-    max: float
-
-
-@dataclass
-class DemoReport:
-    device: str
-    simulated: bool
-    duration_s: float
-    cycles: int
-    loop_hz: float
-    target_hz: float
-    state: str
-    fault: str | None
-    errors: list[JointError]
-    files: dict[str, str]
-    asked_s: float = 0.0  # the --duration asked for; duration_s is what was driven
-    on_exit: str = ""  # what on_exit did and whether every servo confirmed it
-
-    @property
-    def slow(self) -> bool:
-        return self.target_hz > 0 and self.loop_hz < SLOW_RATE * self.target_hz
-
-    def lines(self) -> list[str]:
-        where = "simulated OpenMANIPULATOR-X" if self.simulated else "arm"
-        asked = f" of the {self.asked_s:g} s asked" if self.duration_s < self.asked_s - 0.5 else ""
-        out = [
-            f"twin demo: {where} on {self.device}",
-            f"  drove     {self.duration_s:.1f} s{asked}, {self.cycles} bus cycles answered "
-            f"(sync write + sync read), {self.loop_hz:.1f} Hz (target {self.target_hz:g} Hz)",
-        ]
-        if self.slow:
-            out.append(
-                f"  warning   the loop ran far below its target ({self.loop_hz:.1f} of "
-                f"{self.target_hz:g} Hz): the machine was busy; the tracking error is larger"
-            )
-        out.append("  tracking error, clip command vs position read back over the bus:")
-        if self.simulated:  # not a simulator artefact: what the servo does
-            out.append("    (the simulated servos' lag: their position loops at default gains)")
-        width = max(len(e.name) for e in self.errors)
-        for e in self.errors:
-            out.append(
-                f"    {e.name:<{width}}  mean {e.mean:6.2f} {e.unit:<2}  max {e.max:6.2f} {e.unit}"
-            )
-        out.append(f"  faults    {self.fault or 'none'} (state {self.state})")
-        if self.on_exit:
-            out.append(f"  on_exit   {self.on_exit}")
-        for kind, path in self.files.items():
-            out.append(f"  {kind:<9} {path}")
-        return out
-
-    def to_json(self) -> dict:
-        return {
-            "device": self.device,
-            "simulated": self.simulated,
-            "duration_s": self.duration_s,
-            "asked_s": self.asked_s,
-            "on_exit": self.on_exit,
-            "cycles": self.cycles,
-            "loop_hz": self.loop_hz,
-            "target_hz": self.target_hz,
-            "state": self.state,
-            "fault": self.fault,
-            "tracking_error": {
-                e.name: {"unit": e.unit, "mean": e.mean, "max": e.max} for e in self.errors
-            },
-            "files": self.files,
-        }
-
-
-def tracking_errors(rec: Recording, commanded: np.ndarray) -> list[JointError]:
-    """Per joint |commanded − measured|: degrees for revolute, millimetres for prismatic."""
-    present = np.asarray(rec.cycle_present)
-    diff = np.abs(commanded - present)
-    errors = []
-    for j, (name, kind) in enumerate(zip(rec.joint_names, rec.joint_kinds, strict=True)):
-        col = diff[:, j]
-        if kind == "prismatic":
-            unit, col = "mm", col * 1000.0
-        else:
-            unit, col = "°", np.degrees(col)
-        errors.append(JointError(name, unit, float(col.mean()), float(col.max())))
-    return errors
-
-
-SLOW_RATE = 0.8  # a loop below this share of its target rate is warned about
 
 
 def display_available() -> bool:
@@ -222,8 +123,8 @@ def run_demo(
     finally:
         if sim is not None:
             sim.close()
-    files = _write_outputs(model, clip, rec, out_dir, size, fps)
-    commanded = _commanded_values(model, clip, config, rec)
+    files = write_outputs(model, clip, rec, out_dir, size, fps)
+    commanded = commanded_values(model, clip, config, rec)
     report = DemoReport(
         device=device,
         simulated=sim is not None,
@@ -242,7 +143,6 @@ def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
     """Run the ECS (animation + hardware + transforms) in real time; record."""
     from twin.animation import AnimationPlayer
     from twin.app import attach_hardware, build_scene, stop_hardware
-    from twin.cli.arm import exit_words
 
     scene = build_scene(model, clip, player={"loop": "repeat", "playing": False})
     world, arm = scene.world, scene.rig
@@ -264,7 +164,15 @@ def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
 
     # a failed start (or Ctrl-C during it) stops the servos before the error goes on
     hw = attach_hardware(
-        scene, config, device, baud, "drive", ghost=False, rate_hz=rate_hz, on_cycle=on_cycle
+        scene,
+        config,
+        device,
+        baud,
+        "drive",
+        ghost=False,
+        rate_hz=rate_hz,
+        on_cycle=on_cycle,
+        report_stop=report_outcome,
     )
     rec.joint_kinds = list(hw.joint_map.types)
     try:
@@ -293,9 +201,9 @@ def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
                 _status(f"  {now - t0:4.1f} s  {hw.cycles} cycles  {hw.cycle_hz:6.1f} Hz")
             time.sleep(0.005)
     except BaseException as exc:  # Ctrl-C: emergency stop; SIGTERM, SIGHUP, errors: on_exit
-        stop_hardware(hw, exc)
+        report_outcome(stop_hardware(hw, exc))
         raise
-    stop_hardware(hw)
+    report_outcome(stop_hardware(hw))
     with lock:
         cycles = len(rec.cycle_wall)
         span = rec.cycle_wall[-1] - rec.cycle_wall[0] if cycles > 1 else 0.0
@@ -335,89 +243,9 @@ def _move_to_start(world, hw, skeleton, clip, timeout: float = 5.0) -> None:
     _status(f"  the arm did not reach the start pose within {timeout:g} s; playing anyway")
 
 
-def _commanded_values(model, clip, config, rec: Recording) -> np.ndarray:
-    """Joint values of the clip at each recorded cycle's clip time (one vectorised call)."""
-    from twin.animation import ClipSampler
-    from twin.hardware.drive.joint_map import JointMap
-
-    poses = ClipSampler(clip, model.skeleton).sample_many(np.asarray(rec.cycle_clip_time))
-    return JointMap(model.skeleton, config).joint_values(poses)
-
-
-def _write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dict[str, str]:
-    from PIL import Image, ImageDraw
-
-    from twin.animation import ClipSampler
-    from twin.app import build_scene
-    from twin.assets import spawn_model
-    from twin.render import Ghost, Hidden
-    from twin.render.headless import HeadlessRenderer
-    from twin.render.video import Progress, write_frames
-    from twin.scene import Rig, TransformSystem
-
-    scene = build_scene(model, clip, animate=False)
-    world = scene.world
-    commanded_rig = world.get(scene.rig, Rig)
-    ghost = spawn_model(world, model, name="measured arm")
-    world.add(ghost, Ghost())
-    ghost_rig = world.get(ghost, Rig)
-    sampler = ClipSampler(clip, model.skeleton)
-    transforms = TransformSystem()
-
-    def pose_at(t: float, measured) -> None:
-        commanded_rig.pose.assign(sampler.sample(t))
-        if measured is None:
-            if not world.has(ghost, Hidden):
-                world.add(ghost, Hidden())
-        else:
-            if world.has(ghost, Hidden):
-                world.remove(ghost, Hidden)
-            ghost_rig.pose.assign(measured)
-        transforms.update(world, 0.0)
-
-    gif_path = out_dir / "demo.gif"
-    sheet_path = out_dir / "keyframes.png"
-    with HeadlessRenderer(size, samples=4) as hr:
-
-        def frames():
-            for t, measured in zip(rec.frame_clip_time, rec.frame_measured, strict=True):
-                pose_at(t, measured)
-                yield hr.render(world)
-
-        count = len(rec.frame_clip_time)
-        if count:
-            progress = Progress(count, label="render")
-            write_frames(gif_path, frames(), count, fps, progress)
-            progress.finish()
-        # contact sheet: the clip's keyframes, with the measured arm nearest each time
-        thumbs = []
-        frame_times = np.asarray(rec.frame_clip_time)
-        for t in clip.keyframe_times():
-            measured = None
-            if len(frame_times):
-                k = int(np.argmin(np.abs(frame_times - t)))
-                if abs(frame_times[k] - t) < 1.0 / fps + 1e-9:
-                    measured = rec.frame_measured[k]
-            pose_at(float(t), measured)
-            img = Image.fromarray(hr.render(world)).convert("RGB")
-            ImageDraw.Draw(img).text((8, 6), f"key at {t:.2f} s", fill=(20, 20, 20))
-            thumbs.append(img)
-    cols = min(4, len(thumbs))
-    rows = math.ceil(len(thumbs) / cols)
-    w, h = size
-    sheet = Image.new("RGB", (cols * w, rows * h), (255, 255, 255))
-    for i, img in enumerate(thumbs):
-        sheet.paste(img, ((i % cols) * w, (i // cols) * h))
-    sheet.save(sheet_path)
-    files = {"sheet": str(sheet_path)}
-    if count:
-        files["gif"] = str(gif_path)
-    return files
-
-
 def register(sub) -> None:
     from twin.cli.checks import baud_rate, integer, number, seconds
-    from twin.cli.render import parse_size
+    from twin.cli.scene_args import parse_size
 
     p = sub.add_parser(
         "demo",

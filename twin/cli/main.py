@@ -21,7 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "twin.cli.model",
     "twin.cli.bench",
     "twin.cli.arm",
-    "twin.hardware.config_init",
+    "twin.cli.config",
     "twin.cli.sim_bus",
     "twin.cli.serve",
     "twin.cli.render",

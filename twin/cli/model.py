@@ -7,10 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.assets import default_model_path
 from twin.assets.components import MeshRef
-from twin.assets.importer import default_model_path
 from twin.assets.model import Material, Model
 from twin.assets.spawn import spawn_model
+from twin.cli.args import add_package_path_argument, load_model_arg
 from twin.ecs import World
 from twin.scene import GlobalTransform, JointRef, Rig, Transform
 
@@ -51,7 +52,6 @@ def register(sub) -> None:
         default=None,
         help=f"model file (default: the bundled {default_model_path().name})",
     )
-    from twin.cli.args import add_package_path_argument
 
     add_package_path_argument(show)
     show.set_defaults(func=run_show)
@@ -229,7 +229,6 @@ def model_report(model: Model) -> list[str]:
 
 
 def run_show(args) -> int:
-    from twin.cli.args import load_model_arg
 
     model = load_model_arg(args.file, args)
     print("\n".join(model_report(model)))

@@ -40,6 +40,9 @@ class World:
         self.time = 0.0
         self.hierarchy_version = 0
         self.version = 0  # bumped by every structural change: entities, components, parents
+        # what the World's systems share about it (derived data such as batches, plans),
+        # by key: one copy per World, gone with it, instead of module-level caches
+        self.resources: dict[str, Any] = {}
 
     # entities
 

@@ -33,12 +33,14 @@ import numpy as np
 from twin.animation.clip import Clip
 from twin.animation.player import AnimationPlayer
 from twin.animation.skeleton import Pose, Skeleton
+from twin.ecs.stages import SystemStage
 from twin.errors import HardwareError, TwinError
 from twin.hardware.config import ArmConfig
 from twin.hardware.drive.controller import MAX_ASAP_DT, DriveController, Source
 from twin.hardware.drive.states import DriveState, Mode, parse_mode
 from twin.hardware.drive.worker import BusWorker
 from twin.hardware.dxl.bus import DynamixelBus
+from twin.hardware.dxl.port import clocked_port_factory
 from twin.hardware.dxl.servo_bus import ServoBus
 
 MODES = tuple(m.value for m in Mode)
@@ -57,7 +59,7 @@ class HardwareSystem:
     the present positions, or None), measured_values (J,) (rad or m), cycles,
     cycle_hz (rolling), average_hz (whole run), last_cycle_s."""
 
-    order = 60
+    order = SystemStage.DEVICES
 
     def __init__(
         self,
@@ -71,7 +73,7 @@ class HardwareSystem:
         rig=None,
         clock: Callable[[], float] = time.perf_counter,
         bus: ServoBus | None = None,
-        reply_clock: Callable[[], float] | None = None,
+        reply_clock: Callable[[], float] | None = None,  # (tests) the bus port's reply clock
         realtime_priority: int | None = None,
     ):
         self.config = config
@@ -89,7 +91,7 @@ class HardwareSystem:
             config.servo_ids,
             names=config.joint_names,
             latency_ms=config.latency_timer_ms if latency_ms is None else latency_ms,
-            reply_clock=reply_clock,
+            port_factory=None if reply_clock is None else clocked_port_factory(reply_clock),
         )
         self.controller = DriveController(config, self.bus, self.rate_hz, skeleton, clock)
         self.worker = BusWorker(self.rate_hz, clock, realtime_priority=realtime_priority)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from twin.ecs.stages import SystemStage
 from twin.scene.components import Rig
 
 
@@ -9,7 +10,7 @@ class MeasuredPoseSystem:
     """Each frame, copy the HardwareSystem's measured pose into the rig of entity
     `target` (order 65: after the hardware publishes, before transforms)."""
 
-    order = 65
+    order = SystemStage.MEASURED
 
     def __init__(self, hardware, target: int):
         self.hardware = hardware

@@ -17,6 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 import zenoh
 
+from twin.ecs.stages import SystemStage
 from twin.errors import HardwareError
 from twin.net import rmw, topics
 from twin.net.node import NetError, RosNode, open_session
@@ -30,7 +31,7 @@ def peer_name(role: str) -> str:
 
 
 class RemoteArm:
-    order = 60  # as HardwareSystem: after the AnimationSystem, before transforms
+    order = SystemStage.DEVICES  # as HardwareSystem
     # How this peer ends, for the exit reports shared with local ports: it releases the
     # arm and the host holds it (the host applies its own on_exit when it stops).
     config = SimpleNamespace(on_exit="hold", servo_ids=[])

@@ -4,7 +4,7 @@ authentication (TLS certificates or user/password) and access control, or --inse
 from __future__ import annotations
 
 import json
-import sys
+import logging
 from pathlib import Path
 
 import zenoh
@@ -63,7 +63,7 @@ def check_exposure(endpoints: list[str], config_file: Path | None, insecure: boo
     if protection is not None:
         return
     if insecure:
-        print(INSECURE_WARNING.format(where=where), file=sys.stderr, flush=True)
+        logging.getLogger(__name__).warning(INSECURE_WARNING.format(where=where))
         return
     raise NetError(
         f"{where} is not a loopback endpoint: an arm reachable from the network needs "

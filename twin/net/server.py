@@ -4,21 +4,17 @@ It publishes what the arm measures and is commanded (down-sampled from the bus r
 publish_hz) and the host's status, and accepts targets from one driver at a time. The
 arm (a HostedArm) applies its own limits, ramp, watchdog and emergency stop to them.
 
-Who drives: a peer claims with the Zenoh query ``twin/<domain>/drive`` (name, Zenoh
-session id, the GIDs of its publishers) and renews it at least every DRIVER_LEASE_S;
-targets whose attachment GID is not the driver's are refused. When the driver's session
-ends (its liveliness tokens go) or it falls silent, the arm holds. A JointTrajectory from
-a ROS peer is accepted while nobody has claimed. An emergency stop from any peer stops
-the arm and ends the claim."""
+Who drives is one peer's claim (twin.net.claims); targets from anyone else are refused.
+A JointTrajectory from a ROS peer is accepted while nobody has claimed. An emergency stop
+from any peer stops the arm and ends the claim."""
 
 from __future__ import annotations
 
 import json
+import logging
 import queue
-import sys
 import threading
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 import zenoh
@@ -27,23 +23,14 @@ from twin.animation.clip import ClipError
 from twin.errors import TwinError
 from twin.net import rmw, topics
 from twin.net.arm import require_known, trajectory_clip
+from twin.net.claims import DriveClaims
 from twin.net.node import RosNode
 
-DRIVER_LEASE_S = 2.0  # renewals come every 0.25 s; a loaded peer may be late
 LOG_REPEAT_S = 2.0  # the same refusal from the same peer is logged at most this often
 
 
-@dataclass
-class Driver:
-    name: str
-    zid: str
-    gids: set[bytes]
-    since: float = field(default_factory=time.time)
-    last_seen: float = field(default_factory=time.monotonic)
-
-
 def _log_stderr(message: str) -> None:
-    print(f"serve: {message}", file=sys.stderr, flush=True)
+    logging.getLogger(__name__).warning("serve: %s", message)
 
 
 class ArmServer:
@@ -57,10 +44,10 @@ class ArmServer:
         self.period = 1.0 / publish_hz
         self.log = log
         self.node = RosNode(session, topics.HOST_NODE, domain)
-        self.driver: Driver | None = None
         self.published = 0
-        self._lock = threading.RLock()
         self._logged: dict[tuple, float] = {}
+        self.claims = DriveClaims(arm, log, self._refuse, self._forget_target)
+        self._lock = self.claims.lock  # guards the pose target too
         self._target: np.ndarray | None = None
         self._stop = threading.Event()
         self._jobs: queue.Queue = queue.Queue()
@@ -75,7 +62,7 @@ class ArmServer:
         n.subscribe(*topics.EMERGENCY_STOP, self._on_estop)
         self._queryable = session.declare_queryable(topics.drive_key(domain), self._on_claim)
         self._alive = session.liveliness().declare_subscriber(
-            f"{rmw.ADMIN_SPACE}/{domain}/**", self._on_liveliness
+            f"{rmw.ADMIN_SPACE}/{domain}/**", self.claims.on_liveliness
         )
         self._threads = [
             threading.Thread(target=self._publish_loop, name="twin-serve-publish", daemon=True),
@@ -104,8 +91,8 @@ class ArmServer:
             self._logged[key] = now
             self.log(f"refused: {message}")
 
-    def _driver_name(self) -> str:
-        return self.driver.name if self.driver else "nobody"
+    def _forget_target(self) -> None:
+        self._target = None
 
     # ------------------------------------------------------------------ publishing
 
@@ -130,7 +117,7 @@ class ArmServer:
                         self.published += 1
                     except zenoh.ZError as exc:
                         self._refuse(("publish",), f"publishing failed: {exc}")
-            self._check_lease(now)
+            self.claims.check_lease(now)
             status = self.status()
             text = json.dumps(status, sort_keys=True)
             if text != self._status_text or now >= next_status:
@@ -143,29 +130,16 @@ class ArmServer:
 
     def status(self) -> dict:
         arm = self.arm
+        driver = self.claims.driver
         return {
             "state": arm.state,
             "mode": arm.mode,
             "fault": arm.fault,
-            "driver": self.driver.name if self.driver else None,
-            "driver_zid": self.driver.zid if self.driver else None,
+            "driver": driver.name if driver else None,
+            "driver_zid": driver.zid if driver else None,
             "joints": list(arm.joint_names),
             "cycle_hz": round(float(getattr(arm, "cycle_hz", 0.0)), 1),
         }
-
-    def _check_lease(self, now: float) -> None:
-        with self._lock:
-            d = self.driver
-            if d is not None and now - d.last_seen > DRIVER_LEASE_S:
-                self.driver = None
-                self.log(f"driver {d.name} silent for {DRIVER_LEASE_S:g} s: holding the arm")
-                self._hold()
-
-    def _hold(self) -> None:
-        try:
-            self.arm.hold()
-        except TwinError as exc:
-            self.log(f"hold failed: {exc}")
 
     # ------------------------------------------------------------------ claims
 
@@ -185,7 +159,7 @@ class ArmServer:
                 continue
             with job:  # leaving it sends the query's final: the asker stops waiting
                 try:
-                    reply = self._claim(job)
+                    reply = self.claims.claim(job)
                 except TwinError as exc:
                     reply = {"ok": False, "message": str(exc)}
                 try:
@@ -194,90 +168,16 @@ class ArmServer:
                     pass
             del job
 
-    def _claim(self, query: zenoh.Query) -> dict:
-        try:
-            req = json.loads(query.payload.to_bytes() if query.payload else b"")
-            name, zid = str(req["name"]), str(req["zid"])
-            gids = {bytes.fromhex(g) for g in req.get("gids", [])}
-        except (ValueError, KeyError, TypeError, AttributeError) as exc:
-            self.log(f"refused: malformed drive claim ({exc!r})")
-            return {"ok": False, "message": f"malformed drive claim: {exc!r}"}
-        with self._lock:
-            d = self.driver
-            if req.get("release"):
-                if d is not None and d.zid == zid:
-                    self.driver = None
-                    self.log(f"{d.name} stopped driving: holding the arm")
-                    self._hold()
-                return {"ok": True, "message": "released"}
-            if d is not None and d.zid == zid:
-                d.last_seen = time.monotonic()
-                return {"ok": True, "message": "driving", "driver": d.name}
-            if d is not None:
-                since = time.strftime("%H:%M:%S", time.localtime(d.since))
-                msg = f"{d.name} drives the arm (since {since}); only one peer drives at a time"
-                self._refuse(("claim", zid), f"drive claim from {name}: {msg}")
-                return {"ok": False, "message": msg, "driver": d.name}
-        state = self.arm.state
-        if state in ("estop", "fault", "hardware_error"):
-            if not req.get("recover"):
-                msg = (
-                    f"the arm is in state {state} ({self.arm.fault}); claim with recover "
-                    "(twin drive --connect … --recover) to clear it"
-                )
-                self._refuse(("claim", zid, state), f"drive claim from {name}: {msg}")
-                return {"ok": False, "message": msg}
-            self.log(f"{name} recovers the arm from {state}")
-            self.arm.recover()
-        self.arm.drive()  # HardwareError (e.g. a servo outside its limits) → refused
-        with self._lock:
-            if self.driver is not None:  # someone else won meanwhile
-                return {"ok": False, "message": f"{self.driver.name} drives the arm"}
-            self.driver = Driver(name, zid, gids)
-            self._target = None
-            self._hold()
-        self.log(f"{name} drives the arm")
-        return {"ok": True, "message": "driving", "driver": name}
-
-    def _on_liveliness(self, sample: zenoh.Sample) -> None:
-        if sample.kind != zenoh.SampleKind.DELETE:
-            return
-        parts = str(sample.key_expr).split("/")
-        if len(parts) < 6 or parts[5] != "NN":
-            return
-        with self._lock:
-            d = self.driver
-            if d is not None and parts[2] == d.zid:
-                self.driver = None
-                self.log(f"driver {d.name} lost (its node left): holding the arm")
-                self._hold()
-
     # ------------------------------------------------------------------ targets
 
-    def _from_driver(self, att, what: str) -> bool:
-        """Whether a sample with this attachment comes from the driver (logs when not)."""
-        gid = att.gid if att is not None else None
-        with self._lock:
-            d = self.driver
-            if d is not None and gid in d.gids:
-                d.last_seen = time.monotonic()
-                return True
-        who = f"GID {gid.hex()}" if gid else "a peer without attachment"
-        if d is None:
-            self._refuse((what, gid), f"{what} from {who}: nobody has claimed driving "
-                         "(twin drive --connect claims)")  # fmt: skip
-        else:
-            self._refuse((what, gid), f"{what} from {who}: {d.name} drives the arm")
-        return False
-
     def _on_pose(self, payload: bytes, att, sample) -> None:
-        if not self._from_driver(att, "pose target"):
+        if not self.claims.from_driver(att, "pose target"):
             return
         try:
             msg = rmw.parse_joint_state(payload)
             idx = require_known(msg.names, self.arm.joint_names, "pose target")
         except TwinError as exc:
-            self._refuse(("pose", str(exc)), f"pose target from {self._driver_name()}: {exc}")
+            self._refuse(("pose", str(exc)), f"pose target from {self.claims.driver_name()}: {exc}")
             return
         with self._lock:
             if self._target is None:
@@ -293,7 +193,7 @@ class ArmServer:
             self._refuse(("pose", "arm"), f"pose target: {exc}")
 
     def _on_clip(self, payload: bytes, att, sample) -> None:
-        if not self._from_driver(att, "clip"):
+        if not self.claims.from_driver(att, "clip"):
             return
         from twin.animation.clipfile import clip_from_dict
 
@@ -305,9 +205,11 @@ class ArmServer:
             clip = clip_from_dict(doc["clip"], "<clip from the network>")
             self.arm.play(clip, loop)
         except (TwinError, ValueError, KeyError, TypeError, AttributeError) as exc:
-            self._refuse(("clip", str(exc)), f"clip from {self._driver_name()}: {exc}")
+            self._refuse(("clip", str(exc)), f"clip from {self.claims.driver_name()}: {exc}")
             return
-        self.log(f"{self._driver_name()} plays clip {clip.name!r} ({clip.duration:g} s, {loop})")
+        self.log(
+            f"{self.claims.driver_name()} plays clip {clip.name!r} ({clip.duration:g} s, {loop})"
+        )
 
     def _on_trajectory(self, payload: bytes, att, sample) -> None:
         try:
@@ -317,7 +219,7 @@ class ArmServer:
             self._refuse(("trajectory", str(exc)), f"joint trajectory: {exc}")
             return
         with self._lock:
-            d = self.driver
+            d = self.claims.driver
             gid = att.gid if att is not None else None
             if d is not None and gid not in d.gids:
                 self._refuse(("trajectory", gid), f"joint trajectory: {d.name} drives the arm")
@@ -348,7 +250,6 @@ class ArmServer:
         except rmw.MessageError:
             who = "a peer (unreadable message; stopping anyway)"
         unconfirmed = self.arm.emergency_stop()
-        with self._lock:
-            self.driver = None
+        self.claims.release()
         note = f" (not confirmed by servos {unconfirmed})" if unconfirmed else ""
         self.log(f"emergency stop from {who}: torque off{note}")

@@ -4,7 +4,7 @@ camera, a pyglet window with a Dear ImGui GUI (`twin view`) and headless EGL ren
 
 Main entry points (imported lazily, so `import twin.render` needs no GL):
   twin.render.headless.HeadlessRenderer(size).render(world) -> (H, W, 4) uint8
-  twin.render.headless.default_scene(model=None, clip=None) -> Scene
+  twin.app.build_scene(model=None, clip=None) -> twin.scene.scene.Scene
   twin.render.renderer.Renderer(ctx, size)  (draw / read / skin_readback)
   twin.render.system.RenderSystem(renderer)
   twin.render.window.Viewer(world, rig)      (step / screenshot / run)

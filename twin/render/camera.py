@@ -109,3 +109,13 @@ def clip_planes(camera, lo, hi) -> None:
     distance = float(np.linalg.norm(np.asarray(camera.eye, float) - (lo + hi) / 2.0))
     camera.near = 0.04 * radius
     camera.far = max(200.0 * radius, 10.0 * distance + 2.0 * radius)
+
+
+def frame_camera(
+    cam, lo, hi, yaw_deg: float = 45.0, pitch_deg: float = 20.0, aspect: float = 4 / 3
+) -> OrbitCamera:
+    """Aim a Camera at the box [lo, hi] from yaw / pitch, far enough to fit it."""
+    orbit = OrbitCamera(yaw=np.radians(yaw_deg), pitch=np.radians(pitch_deg))
+    orbit.frame(lo, hi, cam.fovy, aspect)
+    orbit.apply(cam)
+    return orbit

@@ -1,7 +1,8 @@
 """Rendering without a display: the Python API behind `twin render` (and the demo).
 
-from twin.render.headless import HeadlessRenderer, default_scene
-scene = default_scene()                    # bundled arm, default clip, camera, lights
+from twin.app import build_scene
+from twin.render.headless import HeadlessRenderer
+scene = build_scene()                      # bundled arm, default clip, camera, lights
 with HeadlessRenderer((640, 480)) as hr:
     rgba = hr.render(scene.world)          # (480, 640, 4) uint8, top row first
     hr.image(scene.world).save("arm.png")
@@ -11,63 +12,18 @@ with HeadlessRenderer((640, 480)) as hr:
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from twin.animation import AnimationPlayer
 from twin.ecs import World
-from twin.render.camera import OrbitCamera
 from twin.render.components import RenderSettings
 from twin.render.context import create_headless_context, release_headless_context
 from twin.render.renderer import Renderer
-from twin.render.scene import SceneIndex, scene_bounds
+from twin.render.scene import SceneIndex
 from twin.render.system import RenderSystem
-from twin.scene import AnimationSystem, Camera, TransformSystem
-
-
-@dataclass
-class Scene:
-    """A World with one model: its root (Rig) entity, the model, and the clip file
-    (built by twin.app.build_scene)."""
-
-    world: World
-    rig: int
-    model: object
-    clip_path: Path | None = None
-    camera: int | None = None
-    hardware: object | None = None  # what twin.app's hardware hook attached, if any
-    framing: tuple | None = None  # (lo, hi) world box of the model over its clip
-
-    @property
-    def materials(self) -> list:
-        """The Material components of this model's mesh entities (what the renderer
-        draws with; spawn_model gives each mesh entity its own copy)."""
-        from twin.assets import Material, MeshRef
-
-        w = self.world
-        return [w.get(e, Material) for e, ref in w.query(MeshRef) if int(ref.rig) == int(self.rig)]
-
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return scene_bounds(self.world)
-
-
-def default_scene(model=None, clip=None, *, animate: bool = True) -> Scene:
-    """The scene twin.app.build_scene makes (kept for the API's users)."""
-    from twin.app import build_scene
-
-    return build_scene(model, clip, animate=animate)
-
-
-def frame_camera(
-    cam: Camera, lo, hi, yaw_deg: float = 45.0, pitch_deg: float = 20.0, aspect: float = 4 / 3
-) -> OrbitCamera:
-    """Aim a Camera at the box [lo, hi] from yaw / pitch, far enough to fit it."""
-    orbit = OrbitCamera(yaw=np.radians(yaw_deg), pitch=np.radians(pitch_deg))
-    orbit.frame(lo, hi, cam.fovy, aspect)
-    orbit.apply(cam)
-    return orbit
+from twin.scene import AnimationSystem, TransformSystem
+from twin.scene.scene import Scene
 
 
 class HeadlessRenderer:

@@ -23,10 +23,10 @@ class SceneIndex:
     skinning matrices in one call from its RigBatch, with no loop over rigs."""
 
     def __init__(self) -> None:
-        self._version = None
-        self._world_id = None
+        self._version: int | None = None
+        self._world_id: int | None = None
         self._meshes: dict[int, list] = {}
-        self._plan_key = None
+        self._plan_key: tuple[int, int, int] | None = None
         self._plan: list[tuple] = []
 
     def meshes(self, world: World) -> dict[int, list]:
@@ -76,7 +76,7 @@ class SceneIndex:
                 None if ghost is None else id(ghost),
             )
             g = groups.setdefault(key, (batch, [], items, ghost))
-            g[1].append(batch.rows[int(e)])
+            g[1].append(batch.rows[e])
         self._plan = []
         for batch, rows, items, ghost in groups.values():
             rows = np.array(rows)

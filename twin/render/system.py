@@ -5,12 +5,13 @@ from __future__ import annotations
 import time
 
 from twin.ecs import World
+from twin.ecs.stages import SystemStage
 from twin.render.renderer import Renderer
 from twin.render.scene import SceneIndex, lighting_from_world, stage_from_world, view_from_world
 
 
 class RenderSystem:
-    order = 200
+    order = SystemStage.RENDER
 
     def __init__(self, renderer: Renderer, target=None):
         self.renderer = renderer

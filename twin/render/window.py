@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from twin.ecs import World
+from twin.ecs import Entity, World
 from twin.errors import RenderError
 from twin.render.context import INSTALL_HINT, before_window, create_window_context
 from twin.render.gui import ViewerController, draw_gui
@@ -30,7 +30,7 @@ class Viewer:
     def __init__(
         self,
         world: World,
-        rig: int,
+        rig: Entity,
         size=(1280, 720),
         title: str = "twin",
         visible: bool = True,
@@ -49,7 +49,9 @@ class Viewer:
             raise RenderError(f"pyglet is not installed ({exc}); `pip install pyglet`") from None
         pyglet.options["shadow_window"] = False
         self._pyglet = pyglet
-        config = pyglet.gl.Config(
+        # pyglet.gl.Config is the platform's concrete class at runtime; its stubs see the
+        # abstract base
+        config = pyglet.gl.Config(  # type: ignore[abstract]
             major_version=3,
             minor_version=3,
             forward_compatible=True,

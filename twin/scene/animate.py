@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
 
-from twin.animation.clip import ClipSampler, sampler_for
 from twin.animation.player import LOOP, PLAYHEAD, AnimationPlayer, advance_players, clip_times
+from twin.animation.sampler import ClipSampler, sampler_for
+from twin.ecs.stages import SystemStage
 from twin.scene.batch import rig_batches
 from twin.scene.components import Rig
 
@@ -20,14 +19,14 @@ class AnimationSystem:
     in one vectorised call for all their times, straight into their rigs' batch (the
     contiguous pose array their Rig.pose arrays are views of)."""
 
-    order = 50
+    order = SystemStage.ANIMATE
 
     def update(self, world, dt: float) -> None:
         for group in player_groups(world):
             group.update(dt)
 
 
-_groups: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_GROUPS_KEY = "scene.player_groups"
 
 
 def player_groups(world) -> list[_PlayerGroup]:
@@ -35,7 +34,7 @@ def player_groups(world) -> list[_PlayerGroup]:
     every AnimationSystem of the World: a player's state is a row of its group's
     array, so a second system with groups of its own would leave the first advancing
     rows that no player reads any more."""
-    cached = _groups.get(world)
+    cached = world.resources.get(_GROUPS_KEY)
     if cached is not None and cached[0] == world.version:
         return cached[1]
     batches = rig_batches(world)
@@ -44,12 +43,12 @@ def player_groups(world) -> list[_PlayerGroup]:
         g = found.setdefault((id(player.clip), id(rig.skeleton)), ([], [], []))
         g[0].append(player)
         g[1].append(rig)
-        g[2].append(batches[id(rig.skeleton)].rows[int(e)])
+        g[2].append(batches[id(rig.skeleton)].rows[e])
     groups = [
         _PlayerGroup(players, rigs[0], batches[id(rigs[0].skeleton)], np.array(rows))
         for players, rigs, rows in found.values()
     ]
-    _groups[world] = (world.version, groups)
+    world.resources[_GROUPS_KEY] = (world.version, groups)
     return groups
 
 

@@ -8,17 +8,15 @@ Batches are rebuilt when the World's structure changes (World.version)."""
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
 
 from twin.animation.skeleton import Pose, Skeleton
-from twin.ecs.world import World
+from twin.ecs.world import Entity, World
 from twin.scene.components import Rig
 
 
 class RigBatch:
-    def __init__(self, skeleton: Skeleton, entities: list[int], rigs: list[Rig]):
+    def __init__(self, skeleton: Skeleton, entities: list[Entity], rigs: list[Rig]) -> None:
         n, j = len(rigs), skeleton.joint_count
         self.skeleton = skeleton
         self.entities = entities
@@ -34,21 +32,21 @@ class RigBatch:
         return len(self.rigs)
 
 
-_batches: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_BATCHES_KEY = "scene.rig_batches"
 
 
 def rig_batches(world: World) -> dict[int, RigBatch]:
     """The World's RigBatches by id(skeleton), rebuilt when its structure changed."""
-    cached = _batches.get(world)
+    cached = world.resources.get(_BATCHES_KEY)
     if cached is not None and cached[0] == world.version:
         return cached[1]
-    groups: dict[int, tuple[Skeleton, list, list]] = {}
+    groups: dict[int, tuple[Skeleton, list[Entity], list[Rig]]] = {}
     for e, rig in world.query(Rig):
         g = groups.setdefault(id(rig.skeleton), (rig.skeleton, [], []))
-        g[1].append(int(e))
+        g[1].append(e)
         g[2].append(rig)
     batches = {k: RigBatch(sk, ents, rigs) for k, (sk, ents, rigs) in groups.items()}
-    _batches[world] = (world.version, batches)
+    world.resources[_BATCHES_KEY] = (world.version, batches)
     return batches
 
 
@@ -66,14 +64,14 @@ class TransformRows:
             tr.bind(self.translations[i], self.rotations[i], self.scales[i])
 
 
-_rows: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_ROWS_KEY = "scene.transform_rows"
 
 
 def transform_rows(world: World, transforms: list) -> TransformRows:
     """The World's Transforms as rows, shared by every TransformSystem of the World
     (a second system planning the same World at the same version gets the same rows,
     so neither reads arrays the other has left)."""
-    cached = _rows.get(world)
+    cached = world.resources.get(_ROWS_KEY)
     if (
         cached is not None
         and len(cached.transforms) == len(transforms)
@@ -81,5 +79,5 @@ def transform_rows(world: World, transforms: list) -> TransformRows:
     ):
         return cached
     rows = TransformRows(transforms)
-    _rows[world] = rows
+    world.resources[_ROWS_KEY] = rows
     return rows

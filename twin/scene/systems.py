@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
 
 from twin.animation.skeleton import Pose
+from twin.ecs.stages import SystemStage
 from twin.ecs.world import World
 from twin.math import compose, look_at, orthographic, perspective
-from twin.scene.batch import rig_batches, transform_rows
+from twin.scene.batch import RigBatch, rig_batches, transform_rows
 from twin.scene.components import Camera, GlobalTransform, JointRef, Rig, Transform
 
 
@@ -23,19 +22,23 @@ class TransformSystem:
     its parent's matrix (nothing to compute), top-level entities are one vectorised
     assignment, and only entities below another with a Transform are walked."""
 
-    order = 100
+    order = SystemStage.TRANSFORM
 
     def update(self, world: World, dt: float) -> None:
-        cached = _plans.get(world)
+        cached = world.resources.get(_PLANS_KEY)
         if cached is None or cached.version != world.version:
-            cached = _plans[world] = _TransformPlan(world)
+            cached = world.resources[_PLANS_KEY] = _TransformPlan(world)
         cached.run()
 
+
+# one step of the walk: the entity's world matrix, its slot in the local rows (-1: none
+# to compute), its parent's world matrix, and the rig whose joints it needs now
+_PlanStep = tuple[GlobalTransform, int, GlobalTransform | None, Rig | None]
 
 # one plan per World, shared by every TransformSystem on it: the plan points
 # components at its arrays, so two systems with plans of their own would each leave
 # the other writing arrays nobody reads
-_plans: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_PLANS_KEY = "scene.transform_plan"
 
 
 class _TransformPlan:
@@ -53,11 +56,14 @@ class _TransformPlan:
                 world.get(e, GlobalTransform).matrix = rig.joint_world[ref.index]
         # entities hanging below a joint need their rig's joints during the walk; rigs
         # with none are batched after it (one forward-kinematics call per skeleton)
-        needs_joints = set()
+        needs_joints: set[int] = set()
         for e, ref in world.query(JointRef):
             if any(not world.has(c, JointRef) for c in world.children(e)):
                 needs_joints.add(int(ref.rig))
-        plan, locals_, top_slots, top_globs = [], [], [], []
+        plan: list[_PlanStep] = []
+        locals_: list[Transform] = []
+        top_slots: list[int] = []
+        top_globs: list[GlobalTransform] = []
         for e in world.walk():
             if world.has(e, JointRef):
                 continue
@@ -89,7 +95,7 @@ class _TransformPlan:
         self._plan, self._locals = plan, locals_
         self._rows = transform_rows(world, locals_)
         top_row = {id(glob): i for i, glob in enumerate(top_globs)}
-        self._fk = []
+        self._fk: list[tuple[RigBatch, np.ndarray, np.ndarray | list[np.ndarray], bool]] = []
         for batch in batches.values():
             rows = [i for i, e in enumerate(batch.entities) if e not in needs_joints]
             if not rows:
@@ -103,20 +109,21 @@ class _TransformPlan:
 
     def run(self) -> None:
         if self._locals:
-            rows = self._rows
-            scales = None if np.all(rows.scales == 1.0) else rows.scales
-            local = compose(rows.translations, rows.rotations, scales)
+            trs = self._rows
+            scales = None if np.all(trs.scales == 1.0) else trs.scales
+            local = compose(trs.translations, trs.rotations, scales)
             self._top[...] = local[self._top_slots]
         for glob, slot, parent_glob, rig in self._plan:
             if slot >= 0:
+                assert parent_glob is not None  # a planned slot always has a parent
                 np.matmul(parent_glob.matrix, local[slot], out=glob.matrix)
             if rig is not None:
                 rig.skeleton.world_matrices(rig.pose, root=glob.matrix, out=rig.joint_world)
-        for batch, rows, roots, whole in self._fk:
-            if isinstance(roots, np.ndarray):
-                roots = self._top[roots][:, None]
+        for batch, rows, root_source, whole in self._fk:
+            if isinstance(root_source, np.ndarray):
+                roots = self._top[root_source][:, None]
             else:
-                roots = np.stack(roots)[:, None]
+                roots = np.stack(root_source)[:, None]
             sk = batch.skeleton
             if whole:
                 sk.world_matrices(batch.pose, root=roots, out=batch.joint_world)
@@ -129,7 +136,7 @@ class _TransformPlan:
 class CameraSystem:
     """View and projection matrices of every Camera, in place on the component."""
 
-    order = 150
+    order = SystemStage.CAMERA
 
     def update(self, world: World, dt: float) -> None:
         for _, cam in world.query(Camera):

@@ -21,7 +21,8 @@ from bisect import bisect_right
 
 import numpy as np
 
-from twin.animation.clip import Clip, ClipSampler
+from twin.animation.clip import Clip
+from twin.animation.sampler import ClipSampler
 from twin.animation.skeleton import Skeleton
 from twin.hardware.drive.joint_map import JointMap
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.animation.clip import Clip, ClipSampler
+from twin.animation.clip import Clip
+from twin.animation.sampler import ClipSampler
 
 
 class ClipTracking:

@@ -8,13 +8,13 @@ due at the first slot of the schedule not yet served (after an overrun: the firs
 missed), so its start − due is all it was late.
 
 With realtime_priority the thread runs its cycles and waits at that SCHED_FIFO priority
-(twin.hardware.drive.realtime; the arm host has checked that it may) and the posted functions at
+(twin.hardware.realtime; the arm host has checked that it may) and the posted functions at
 normal priority: they are set-up transactions, whose replies dynamixel-sdk polls for. It
 then sleeps until SPIN_S before a cycle is due and spins to it: a timed wait wakes up
 about 0.1 ms late, the spin starts the cycle within tens of microseconds, for SPIN_S of
 CPU a cycle. At normal priority a wake-up waits for a CPU (milliseconds on a busy
 machine), which no spin shortens: it sleeps all the way, and the thread asks the normal
-scheduler for a short slice instead (twin.hardware.drive.realtime.request_short_slice), which
+scheduler for a short slice instead (twin.hardware.realtime.request_short_slice), which
 has it picked sooner when it wakes.
 """
 
@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable
 
 from twin.errors import HardwareError
-from twin.hardware.drive.realtime import request_short_slice, set_thread_priority
+from twin.hardware.realtime import request_short_slice, set_thread_priority
 
 RATE_WINDOW = 200  # cycles the rolling rate (cycle_hz) is measured over
 SPIN_S = 250e-6  # the end of each wait between cycles, spent spinning

@@ -19,6 +19,16 @@ from dataclasses import dataclass, field, replace
 
 from twin.errors import HardwareError
 
+# Hardware Error Status (70) bits (twin.hardware.dxl.errors), for the tables' users
+from twin.hardware.dxl.errors import (  # noqa: F401 (re-exported)
+    HARDWARE_ERROR_NAMES,
+    HW_ELECTRICAL_SHOCK,
+    HW_INPUT_VOLTAGE,
+    HW_MOTOR_ENCODER,
+    HW_OVERHEATING,
+    HW_OVERLOAD,
+)
+
 EEPROM_END = 64
 TABLE_SIZE = 662  # X series: the last item, Indirect Data 56, is at 661
 TICKS_PER_REV = 4096
@@ -27,21 +37,6 @@ TICKS_PER_REV = 4096
 BAUD_RATES_X: dict[int, int] = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000,
                                 5: 3_000_000, 6: 4_000_000, 7: 4_500_000}  # fmt: skip
 FACTORY_BAUDRATE = 57_600  # Baud Rate 1: what a new or factory-reset servo listens at
-
-# Hardware Error Status (70) bits.
-HW_INPUT_VOLTAGE = 0x01
-HW_OVERHEATING = 0x04
-HW_MOTOR_ENCODER = 0x08
-HW_ELECTRICAL_SHOCK = 0x10
-HW_OVERLOAD = 0x20
-
-HARDWARE_ERROR_NAMES = {
-    HW_INPUT_VOLTAGE: "input voltage",
-    HW_OVERHEATING: "overheating",
-    HW_MOTOR_ENCODER: "motor encoder",
-    HW_ELECTRICAL_SHOCK: "electrical shock",
-    HW_OVERLOAD: "overload",
-}
 
 # Operating Mode (11) values.
 MODE_CURRENT = 0

@@ -17,6 +17,19 @@ import numpy as np
 
 from twin.errors import HardwareError
 
+# the status error byte (twin.hardware.dxl.errors), for the codec's users: the simulated servos
+from twin.hardware.dxl.errors import (  # noqa: F401 (re-exported)
+    ERR_ACCESS,
+    ERR_ALERT,
+    ERR_CRC,
+    ERR_DATA_LENGTH,
+    ERR_DATA_LIMIT,
+    ERR_DATA_RANGE,
+    ERR_INSTRUCTION,
+    ERR_RESULT_FAIL,
+    ERROR_NAMES,
+)
+
 HEADER = b"\xff\xff\xfd\x00"
 BROADCAST_ID = 0xFE
 MAX_ID = 0xFC
@@ -57,27 +70,6 @@ INSTRUCTION_NAMES = {
     BULK_READ: "bulk read",
     BULK_WRITE: "bulk write",
     FAST_BULK_READ: "fast bulk read",
-}
-
-# Status error byte: bits 0-6 hold one error number, bit 7 is the hardware alert.
-ERR_RESULT_FAIL = 0x01
-ERR_INSTRUCTION = 0x02
-ERR_CRC = 0x03
-ERR_DATA_RANGE = 0x04
-ERR_DATA_LENGTH = 0x05
-ERR_DATA_LIMIT = 0x06
-ERR_ACCESS = 0x07
-ERR_ALERT = 0x80
-
-ERROR_NAMES = {
-    0: "no error",
-    ERR_RESULT_FAIL: "result fail",
-    ERR_INSTRUCTION: "instruction error",
-    ERR_CRC: "CRC error",
-    ERR_DATA_RANGE: "data range error",
-    ERR_DATA_LENGTH: "data length error",
-    ERR_DATA_LIMIT: "data limit error",
-    ERR_ACCESS: "access error",
 }
 
 

@@ -41,7 +41,8 @@ from twin.hardware.sim.bus import (
     make_bus_for_config,
 )
 from twin.hardware.sim.clock import VirtualClock
-from twin.hardware.sim.server import SimBusProcess, SimBusServer, open_pty, wire_time
+from twin.hardware.sim.server import SimBusProcess, SimBusServer
+from twin.hardware.sim.serving import open_pty, wire_time
 from twin.hardware.sim.servo import SimServo
 
 __all__ = [

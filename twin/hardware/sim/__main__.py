@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
@@ -12,16 +11,14 @@ def main(argv: list[str] | None = None) -> int:
     if "--control-fd" in argv:
         from twin.hardware.sim.server import child_main
 
-        ap = argparse.ArgumentParser(prog="python -m twin.hardware.sim")
-        ap.add_argument("--control-fd", type=int, required=True)
-        ap.add_argument("--spec", required=True)
-        args = ap.parse_args(argv)
-        spec = json.loads(args.spec)
+        # the SimBusProcess child: `--control-fd FD --spec JSON`, from the parent alone
+        control_fd = int(argv[argv.index("--control-fd") + 1])
+        spec = json.loads(argv[argv.index("--spec") + 1])
         bus = spec["bus"]
         if bus.get("models"):
             bus["models"] = {int(k): v for k, v in bus["models"].items()}
         child_main(
-            args.control_fd,
+            control_fd,
             bus,
             spec["true_timing"],
             spec.get("latency_s", 0.0),

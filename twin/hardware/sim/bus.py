@@ -15,27 +15,14 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from twin.errors import HardwareError
-from twin.hardware.dxl import control_table as ct
 from twin.hardware.dxl import packet as p
+from twin.hardware.sim.chain import Chain, Reply
+from twin.hardware.sim.instructions import HANDLERS
 from twin.hardware.sim.servo import Clock, SimServo
 
 DEFAULT_IDS = (11, 12, 13, 14, 15)  # the OpenMANIPULATOR-X
 DEFAULT_MODEL = "XM430-W350"
 DEFAULT_BAUDRATE = 1_000_000
-_FIRMWARE = ct.ITEM["Firmware Version"].address
-
-
-@dataclass
-class Reply:
-    """Bytes one servo (or the chain, for fast reads) sends, after ``gap_s`` of silence.
-
-    ``gap_s`` is the Return Delay Time (honoured by true-timing servers only);
-    ``extra_delay_s`` is an injected delay, honoured always."""
-
-    data: bytes
-    gap_s: float = 0.0
-    extra_delay_s: float = 0.0
 
 
 @dataclass
@@ -83,10 +70,9 @@ class SimBus:
         seed: int = 0,
         clock: Clock | None = None,
     ):
-        self.baudrate = int(baudrate)
+        self.chain = Chain(baudrate)
         self.lock = threading.RLock()
         self.clock = clock or time.perf_counter
-        self.servos: list[SimServo] = []
         self.connected = True
         self.faults = Faults()
         self.rng = random.Random(seed)
@@ -104,36 +90,24 @@ class SimBus:
         self.servos.append(servo)
         return servo
 
+    @property
+    def servos(self) -> list[SimServo]:
+        return self.chain.servos
+
+    @property
+    def baudrate(self) -> int:
+        return self.chain.baudrate
+
+    @baudrate.setter
+    def baudrate(self, baudrate: int) -> None:
+        self.chain.baudrate = int(baudrate)
+
     def servo(self, servo_id: int) -> SimServo:
-        for s in self.servos:
-            if s.id == servo_id:
-                return s
-        raise HardwareError(
-            f"simulated bus has no servo with id {servo_id}; ids: {self.ids or 'none'}"
-        )
+        return self.chain.servo(servo_id)
 
     @property
     def ids(self) -> list[int]:
-        return sorted(s.id for s in self.servos)
-
-    def _responsive(self, now: float) -> dict[int, SimServo]:
-        out: dict[int, SimServo] = {}
-        for s in self.servos:
-            if s.plugged and not s.busy(now) and s.baudrate == self.baudrate:
-                if s.speaks_protocol_2:
-                    out.setdefault(s.id, s)
-        return out
-
-    def _secondary(self, servo_id: int, now: float) -> list[SimServo]:
-        """Servos that take packets for ``servo_id`` as their Secondary ID (they never answer)."""
-        if servo_id > p.MAX_ID:
-            return []
-        return [
-            s
-            for s in self.servos
-            if s.plugged and not s.busy(now) and s.baudrate == self.baudrate
-            and s.secondary_id == servo_id and s.id != servo_id
-        ]  # fmt: skip
+        return self.chain.ids
 
     @_locked
     def set_host_baudrate(self, baudrate: int) -> None:
@@ -268,10 +242,10 @@ class SimBus:
             return []
         if isinstance(item, p.CrcMismatch):
             self.counts["crc_errors"] += 1
-            servo = self._responsive(now).get(item.packet_id)
+            servo = self.chain.responsive(now).get(item.packet_id)
             if servo is None or item.packet_id == p.BROADCAST_ID:
                 return []
-            return self._finish([self._status(servo, p.ERR_CRC)])
+            return self._finish([self.chain.status(servo, p.ERR_CRC)])
         packet = item
         if packet.is_status:
             return []  # another device's status packet
@@ -290,244 +264,16 @@ class SimBus:
             packet.instruction, f"instruction 0x{packet.instruction:02x}"
         )
         self.counts[name] = self.counts.get(name, 0) + 1
-        for s in self._responsive(now).values():
+        for s in self.chain.responsive(now).values():
             if packet.id in (p.BROADCAST_ID, s.id, s.secondary_id):
                 s.heard(now)
-        handler = _HANDLERS.get(packet.instruction)
+        handler = HANDLERS.get(packet.instruction)
         if handler is None:
-            servo = self._responsive(now).get(packet.id)
+            servo = self.chain.responsive(now).get(packet.id)
             if servo is None:
                 return []
-            return self._finish([self._status(servo, p.ERR_INSTRUCTION)])
-        return self._finish(handler(self, packet, now))
-
-    def _status(self, servo: SimServo, error: int = 0, params: bytes = b"") -> Reply:
-        return Reply(
-            p.encode_status(servo.id, servo.status_error(error), params), servo.return_delay_s
-        )
-
-    def _targets(self, packet: p.Packet, now: float) -> list[SimServo]:
-        live = self._responsive(now)
-        if packet.id == p.BROADCAST_ID:
-            return [live[i] for i in sorted(live)]
-        s = live.get(packet.id)
-        out = [s] if s is not None else []
-        if packet.instruction in (p.WRITE, p.REG_WRITE, p.ACTION, p.REBOOT):
-            out += self._secondary(packet.id, now)
-        return out
-
-    def _unicast_reply(
-        self, packet: p.Packet, servo: SimServo, error: int, level: int = 2, sender: int = -1
-    ):
-        """The status of a unicast instruction. ``sender`` is the id the servo answers with
-        when it is not its present one (a write to ID answers with the old ID)."""
-        sender = servo.id if sender < 0 else sender
-        if packet.id == p.BROADCAST_ID or servo.status_return_level < level:
-            return []
-        if sender != packet.id:  # addressed through its Secondary ID: no status packet
-            return []
-        return [Reply(p.encode_status(sender, error), servo.return_delay_s)]
-
-    def _ping(self, packet: p.Packet, now: float) -> list[Reply]:
-        out = []
-        for s in self._targets(packet, now):
-            params = bytes((s.model_number & 0xFF, s.model_number >> 8, s.table[_FIRMWARE]))
-            out.append(self._status(s, 0, params))
-        return out
-
-    def _read(self, packet: p.Packet, now: float) -> list[Reply]:
-        if packet.id == p.BROADCAST_ID:
-            return []
-        targets = self._targets(packet, now)
-        if not targets:
-            return []
-        s = targets[0]
-        if s.status_return_level < 1:
-            return []
-        if len(packet.params) != 4:
-            return [self._status(s, p.ERR_INSTRUCTION)]
-        address = packet.params[0] | packet.params[1] << 8
-        length = packet.params[2] | packet.params[3] << 8
-        err, data = s.read(address, length, now)
-        return [self._status(s, err, data)]
-
-    def _write(self, packet: p.Packet, now: float) -> list[Reply]:
-        out = []
-        for s in self._targets(packet, now):
-            sender = s.id
-            if len(packet.params) < 3:
-                err = s.status_error(p.ERR_INSTRUCTION)
-            else:
-                address = packet.params[0] | packet.params[1] << 8
-                if packet.instruction == p.WRITE:
-                    err = s.write(address, packet.params[2:], now)
-                else:
-                    err = s.reg_write(address, packet.params[2:], now)
-            out += self._unicast_reply(packet, s, err, sender=sender)
-        return out
-
-    def _action(self, packet: p.Packet, now: float) -> list[Reply]:
-        out = []
-        for s in self._targets(packet, now):
-            sender = s.id
-            err = s.action(now)
-            if packet.id == p.BROADCAST_ID and err & 0x7F == p.ERR_INSTRUCTION:
-                continue
-            out += self._unicast_reply(packet, s, err, sender=sender)
-        return out
-
-    def _reboot(self, packet: p.Packet, now: float) -> list[Reply]:
-        out = []
-        for s in self._targets(packet, now):
-            out += self._unicast_reply(packet, s, s.status_error())
-            s.reboot(now)
-        return out
-
-    def _factory_reset(self, packet: p.Packet, now: float) -> list[Reply]:
-        option = packet.params[0] if packet.params else 0xFF
-        if packet.id == p.BROADCAST_ID and option == 0xFF:
-            return []  # the servos refuse a broadcast reset-all (it would set every ID to 1)
-        out = []
-        for s in self._targets(packet, now):
-            err = s.factory_reset(option, now)
-            out += self._unicast_reply(packet, s, err)
-            if err & 0x7F == 0:
-                s.apply_factory_reset(option, now)
-        return out
-
-    def _clear(self, packet: p.Packet, now: float) -> list[Reply]:
-        out = []
-        for s in self._targets(packet, now):
-            if packet.params[:1] == b"\x01" and packet.params[1:5] == b"\x44\x58\x4c\x22":
-                if s.velocity != 0:
-                    err = s.status_error(p.ERR_RESULT_FAIL)
-                else:
-                    s.set_position(s.position % ct.TICKS_PER_REV)
-                    err = s.status_error()
-            else:
-                err = s.status_error(p.ERR_DATA_RANGE)
-            out += self._unicast_reply(packet, s, err)
-        return out
-
-    def _sync_read(self, packet: p.Packet, now: float) -> list[Reply]:
-        if packet.id != p.BROADCAST_ID or len(packet.params) < 5:
-            return []
-        address = packet.params[0] | packet.params[1] << 8
-        length = packet.params[2] | packet.params[3] << 8
-        return self._read_many([(i, address, length) for i in packet.params[4:]], now, fast=False)
-
-    def _fast_sync_read(self, packet: p.Packet, now: float) -> list[Reply]:
-        if packet.id != p.BROADCAST_ID or len(packet.params) < 5:
-            return []
-        address = packet.params[0] | packet.params[1] << 8
-        length = packet.params[2] | packet.params[3] << 8
-        return self._read_many([(i, address, length) for i in packet.params[4:]], now, fast=True)
-
-    def _bulk_read(self, packet: p.Packet, now: float) -> list[Reply]:
-        if packet.id != p.BROADCAST_ID or not packet.params or len(packet.params) % 5:
-            return []
-        prm = packet.params
-        items = [
-            (prm[k], prm[k + 1] | prm[k + 2] << 8, prm[k + 3] | prm[k + 4] << 8)
-            for k in range(0, len(prm), 5)
-        ]
-        return self._read_many(items, now, fast=packet.instruction == p.FAST_BULK_READ)
-
-    def _read_many(self, items, now: float, fast: bool) -> list[Reply]:
-        live = self._responsive(now)
-        if not fast:
-            out = []
-            for servo_id, address, length in items:
-                s = live.get(servo_id)
-                if s is None or s.status_return_level < 1:
-                    continue
-                err, data = s.read(address, length, now)
-                out.append(self._status(s, err, data))
-            return out
-        # fast read: the chain answers with one packet; a silent servo (or one whose firmware
-        # does not know the instruction: it ignores a broadcast) breaks the chain
-        parts = []
-        gap = None
-        for servo_id, address, length in items:
-            s = live.get(servo_id)
-            if s is None or s.status_return_level < 1 or not s.speaks_fast_read:
-                return []
-            err, data = s.read(address, length, now)
-            if err:
-                data = bytes(length)
-            parts.append((s, s.status_error(err), data))
-            if gap is None:
-                gap = s.return_delay_s
-        body_len = 1 + sum(len(d) + 4 for _, _, d in parts)
-        buf = bytearray(
-            p.HEADER + bytes((p.BROADCAST_ID, body_len & 0xFF, body_len >> 8, p.STATUS))
-        )
-        for s, err, data in parts:
-            buf += bytes((err, s.id)) + data
-            crc = p.crc16(buf)
-            buf += bytes((crc & 0xFF, crc >> 8))
-        return [Reply(bytes(buf), gap or 0.0)]
-
-    def _sync_write(self, packet: p.Packet, now: float) -> list[Reply]:
-        prm = packet.params
-        if packet.id != p.BROADCAST_ID or len(prm) < 4:
-            return []
-        address = prm[0] | prm[1] << 8
-        length = prm[2] | prm[3] << 8
-        live = self._responsive(now)
-        step = 1 + length
-        if length == 0 or (len(prm) - 4) % step:
-            return []
-        for k in range(4, len(prm), step):
-            s = live.get(prm[k])
-            if s is not None:
-                s.write(address, prm[k + 1 : k + step], now)
-        return []
-
-    def _bulk_write(self, packet: p.Packet, now: float) -> list[Reply]:
-        prm = packet.params
-        if packet.id != p.BROADCAST_ID:
-            return []
-        live = self._responsive(now)
-        k = 0
-        while k + 5 <= len(prm):
-            servo_id = prm[k]
-            address = prm[k + 1] | prm[k + 2] << 8
-            length = prm[k + 3] | prm[k + 4] << 8
-            data = prm[k + 5 : k + 5 + length]
-            if len(data) != length:
-                break
-            s = live.get(servo_id)
-            if s is not None:
-                s.write(address, data, now)
-            k += 5 + length
-        return []
-
-
-def _backup(self: SimBus, packet: p.Packet, now: float) -> list[Reply]:
-    out = []
-    for s in self._targets(packet, now):
-        out += self._unicast_reply(packet, s, s.backup(packet.params, now))
-    return out
-
-
-_HANDLERS = {
-    p.CONTROL_TABLE_BACKUP: _backup,
-    p.PING: SimBus._ping,
-    p.READ: SimBus._read,
-    p.WRITE: SimBus._write,
-    p.REG_WRITE: SimBus._write,
-    p.ACTION: SimBus._action,
-    p.REBOOT: SimBus._reboot,
-    p.FACTORY_RESET: SimBus._factory_reset,
-    p.CLEAR: SimBus._clear,
-    p.SYNC_READ: SimBus._sync_read,
-    p.FAST_SYNC_READ: SimBus._fast_sync_read,
-    p.SYNC_WRITE: SimBus._sync_write,
-    p.BULK_READ: SimBus._bulk_read,
-    p.FAST_BULK_READ: SimBus._bulk_read,
-    p.BULK_WRITE: SimBus._bulk_write,
-}
+            return self._finish([self.chain.status(servo, p.ERR_INSTRUCTION)])
+        return self._finish(handler(self.chain, packet, now))
 
 
 def make_bus(

@@ -25,17 +25,24 @@ from __future__ import annotations
 
 import select
 import time
+from collections.abc import Callable
 
-from twin.hardware.dxl.bus import _Port
+from twin.hardware.dxl.port import BusPort
 
 _WALL_LIMIT_S = 10.0  # a server that stops answering altogether: give up waiting for it
 
 
-class SimPortHandler(_Port):
-    """PortHandler for a SimBusServer's device; ``loop`` is the server's serving loop."""
+class SimPortHandler(BusPort):
+    """PortHandler for a SimBusServer's device; ``loop`` is the server's serving loop. Its
+    reply timeouts run on ``clock`` (default: the bus's clock); on a virtual clock, always
+    the bus's, which this port moves on."""
 
-    def __init__(self, port_name: str, latency_ms: float, loop):
-        super().__init__(port_name, latency_ms, loop.bus.clock)  # the SDK's time is the bus's
+    def __init__(
+        self, port_name: str, latency_ms: float, loop, clock: Callable[[], float] | None = None
+    ):
+        if loop.virtual or clock is None:
+            clock = loop.bus.clock  # the SDK's time is the bus's (a virtual one: this port's)
+        super().__init__(port_name, latency_ms, clock)
         self._loop = loop
         self._clock = loop.bus.clock
         self._written = 0

@@ -3,10 +3,9 @@
 :class:`SimBusServer` runs the bus on a background thread of this process (for functional
 tests). :class:`SimBusProcess` runs it in a child process: the SDK busy-waits on reads, and a
 simulator sharing its GIL would distort every timing, so use the process for benchmarks.
-
-With ``true_timing`` a reply appears only when it would have finished on a real wire:
-request bytes and reply bytes at 10 bits each (8N1) at the baud rate, plus each servo's
-Return Delay Time (2 µs a unit), one transfer after another on the shared half-duplex line.
+Both serve with :class:`~twin.hardware.sim.serving.ServingLoop`: with ``true_timing`` a reply
+appears only when it would have finished on a real wire; ``latency_s`` emulates the USB
+adapter's latency timer (FTDI's default is 16 ms).
 
 With a :class:`~twin.hardware.sim.clock.VirtualClock` as the bus's clock the same times are
 kept in virtual seconds instead of waited for: the clock moves by the bytes on the wire. A
@@ -15,268 +14,36 @@ moves the clock on to the next reply, or to its own timeout when the wire is sil
 dynamixel-sdk programs run deterministically however loaded the machine is. Without one
 attached, the server moves the clock to the end of each transfer itself.
 
-The host's baud rate is the terminal's speed (what pyserial set on the pseudo-terminal), read
-before each packet: a servo answers only at its own rate. ``latency_s`` emulates the USB
-adapter's latency timer (FTDI's default is 16 ms): replies wait in the adapter until that long
-after the first of them began, as the adapter holds bytes until its timer runs out.
+A SimBusServer hands out the ports a DynamixelBus opens on it: ``server.port_factory``, which
+it also offers for its device while it runs (twin.hardware.dxl.port.serve_port), so a bus
+made with no port factory of its own finds it. Their ports keep the simulator's time: the
+virtual clock, or else ``reply_clock``.
 """
 
 from __future__ import annotations
 
-import array
-import fcntl
-import heapq
 import json
 import os
-import select
 import signal
 import socket
-import struct
 import subprocess
 import sys
-import termios
 import threading
 import time
-import tty
 from collections.abc import Callable, Iterable
 from multiprocessing.connection import Connection
 
 from twin.errors import HardwareError
-from twin.hardware.drive.realtime import (
+from twin.hardware.dxl.port import serve_port, withdraw_port
+from twin.hardware.realtime import (
     SIM_PRIORITY,
     Scheduling,
     check_realtime,
     set_thread_priority,
 )
-from twin.hardware.dxl import packet as p
 from twin.hardware.sim.bus import DEFAULT_BAUDRATE, DEFAULT_IDS, DEFAULT_MODEL, SimBus, make_bus
-from twin.hardware.sim.clock import VirtualClock
-
-PARTIAL_PACKET_TIMEOUT_S = 0.05  # a started packet whose bytes stop coming is dropped
-
-# device -> reply_clock of the SimBusServer serving it in this process (DynamixelBus asks)
-REPLY_CLOCKS: dict[str, Callable[[], float]] = {}
-
-
-def reply_clock_for(device: str) -> Callable[[], float] | None:
-    return REPLY_CLOCKS.get(device)
-
-
-def open_pty() -> tuple[int, int, str]:
-    """(master_fd, slave_fd, slave_path) of a new raw pseudo-terminal."""
-    master, slave = os.openpty()
-    tty.setraw(slave)  # no echo, no CR/LF translation before the SDK configures it
-    os.set_blocking(master, False)
-    return master, slave, os.ttyname(slave)
-
-
-def wire_time(n_bytes: int, baudrate: int) -> float:
-    """Seconds ``n_bytes`` take on an 8N1 line (10 bits a byte)."""
-    return n_bytes * 10.0 / baudrate
-
-
-_TCGETS2 = 0x802C542A  # Linux: struct termios2, whose speeds hold any rate (BOTHER too)
-
-
-def pty_baudrate(fd: int) -> int | None:
-    """The output speed the other end set on a pseudo-terminal (None where unknown)."""
-    buf = bytearray(44)
-    try:
-        fcntl.ioctl(fd, _TCGETS2, buf)
-    except OSError:
-        return None
-    return struct.unpack_from("<I", buf, 40)[0] or None
-
-
-class _Loop:
-    """The serving loop: read requests, let the bus answer, write replies on time."""
-
-    def __init__(
-        self, bus: SimBus, master: int, true_timing: bool, spin: bool, latency_s: float = 0.0
-    ):
-        self.bus = bus
-        self.master = master
-        self.virtual = isinstance(bus.clock, VirtualClock)
-        self.true_timing = true_timing or self.virtual
-        self.spin = spin and not self.virtual  # busy-wait the last 200 µs (own process only)
-        self.latency_s = float(latency_s)
-        self.driven = False  # a SimPortHandler moves the virtual clock
-        self.lock = threading.Lock()  # the loop's counters and queue, against a port handler
-        self.wake_r, self.wake_w = os.pipe()
-        os.set_blocking(self.wake_r, False)
-        self.parser = p.PacketParser()
-        self.queue: list[tuple[float, int, bytes]] = []  # (due time, seq, bytes)
-        self.working = False  # between reading request bytes and scheduling their replies
-        self.seq = 0
-        self.wire_free = 0.0  # when the half-duplex line is idle again
-        self.last_rx = 0.0
-        self.last_rx_wall = 0.0
-        self.bytes_in = 0
-        self.bytes_out = 0
-
-    def now(self) -> float:
-        return self.bus.clock() if self.virtual else time.perf_counter()
-
-    def _schedule(self, due: float, data: bytes) -> None:
-        self.seq += 1
-        heapq.heappush(self.queue, (due, self.seq, data))
-
-    def on_bytes(self, data: bytes, now: float) -> None:
-        self.last_rx_wall = now
-        with self.lock:
-            self._on_bytes(data, self.now() if self.virtual else now)
-
-    def _on_bytes(self, data: bytes, now: float) -> None:
-        self.bytes_in += len(data)
-        self.last_rx = now
-        host = pty_baudrate(self.master)
-        if host is not None:
-            self.bus.set_host_baudrate(host)
-        baud = self.bus.baudrate
-        for item in self.parser.feed(data):
-            if self.true_timing:
-                t = max(now, self.wire_free) + wire_time(item.size, baud)
-            else:
-                t = now
-            burst = None
-            for reply in self.bus.handle(item, now=t if self.virtual else None):
-                if self.true_timing:
-                    t += reply.gap_s
-                    burst = t if burst is None else burst
-                    t += wire_time(len(reply.data), baud)
-                t += reply.extra_delay_s
-                due = t
-                if self.latency_s > 0:  # the adapter holds bytes until its timer runs out
-                    due = max(t, (burst if burst is not None else t) + self.latency_s)
-                self._schedule(due, reply.data)
-            if self.true_timing:
-                self.wire_free = t
-            if self.virtual and not self.driven:
-                self.bus.clock.advance_to(max(t, self.queue[-1][0] if self.queue else t))
-
-    def wire_state(self) -> tuple[int, int, float | None]:
-        """(bytes read from the host, bytes sent to it, due time of the next queued reply)."""
-        with self.lock:
-            return self.bytes_in, self.bytes_out, self.queue[0][0] if self.queue else None
-
-    def wake(self) -> None:
-        """Have the loop look at the (virtual) clock again."""
-        try:
-            os.write(self.wake_w, b"w")
-        except BlockingIOError:
-            pass
-
-    def on_idle(self, now: float) -> None:
-        if self.parser.pending and now - self.last_rx_wall > PARTIAL_PACKET_TIMEOUT_S:
-            self.parser.expire()
-            self.on_bytes(b"", now)
-
-    def next_timeout(self, now: float) -> float | None:
-        if self.queue and self.virtual:
-            return 0.0 if self.queue[0][0] <= self.bus.clock() else None  # woken when due
-        if self.queue:
-            wait = self.queue[0][0] - now
-            if self.spin:
-                wait -= 200e-6
-            return max(wait, 0.0)
-        if self.parser.pending:
-            return PARTIAL_PACKET_TIMEOUT_S
-        return None
-
-    def flush_due(self) -> None:
-        if self.virtual:
-            with self.lock:
-                while self.queue and self.queue[0][0] <= self.bus.clock():
-                    self._write(heapq.heappop(self.queue)[2])
-            return
-        while self.queue:
-            due = self.queue[0][0]
-            now = time.perf_counter()
-            if due > now:
-                if not self.spin or due - now > 250e-6:
-                    return
-                while time.perf_counter() < due:
-                    pass
-            _, _, data = heapq.heappop(self.queue)
-            self._write(data)
-
-    def owes(self, now: float) -> bool:
-        """Request bytes not yet read, or a reply past its due time not yet written: the
-        simulator is behind (its thread did not get the CPU), not silent."""
-        if self.working:
-            return True
-        try:
-            if self.queue and self.queue[0][0] <= now:
-                return True
-        except IndexError:  # emptied by the serving thread meanwhile
-            pass
-        buf = array.array("i", [0])
-        try:
-            fcntl.ioctl(self.master, termios.FIONREAD, buf)
-        except OSError:
-            return False
-        return buf[0] > 0
-
-    def _write(self, data: bytes) -> None:
-        view = memoryview(data)
-        while view:
-            try:
-                n = os.write(self.master, view)
-            except BlockingIOError:
-                select.select([], [self.master], [], 0.01)
-                continue
-            self.bytes_out += n
-            view = view[n:]
-
-    def run(
-        self,
-        stop_fd: int,
-        extra: dict[int, Callable[[], bool]] | None = None,
-        until: float | None = None,
-    ) -> None:
-        """Serve until ``stop_fd`` is readable, an ``extra`` handler returns False, or the
-        perf_counter time ``until`` passes."""
-        extra = extra or {}
-        fds = [self.master, stop_fd, self.wake_r, *extra]
-        while True:
-            now = time.perf_counter()
-            if until is not None and now >= until:
-                return
-            timeout = self.next_timeout(now)
-            if until is not None:
-                timeout = min(timeout if timeout is not None else until - now, until - now)
-            ready, _, _ = select.select(fds, [], [], timeout)
-            now = time.perf_counter()
-            if stop_fd in ready:
-                return
-            if self.wake_r in ready:
-                try:
-                    os.read(self.wake_r, 4096)
-                except BlockingIOError:
-                    pass
-            for fd in ready:
-                if fd in extra and not extra[fd]():
-                    return
-            if self.master in ready:
-                self.working = True  # read but not yet answered: owes() stays true
-                try:
-                    data = os.read(self.master, 4096)
-                except BlockingIOError:
-                    data = b""
-                except OSError:  # EIO: no slave open (cannot happen while we hold it)
-                    data = b""
-                if data:
-                    self.on_bytes(data, now)
-                self.working = False
-            self.on_idle(now)
-            self.flush_due()
-
-    def close(self) -> None:
-        for fd in (self.wake_r, self.wake_w):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+from twin.hardware.sim.port import SimPortHandler
+from twin.hardware.sim.serving import ServingLoop, open_pty
 
 
 class SimBusServer:
@@ -296,7 +63,7 @@ class SimBusServer:
         self._master = self._slave = -1
         self._stop_r = self._stop_w = -1
         self._thread: threading.Thread | None = None
-        self._loop: _Loop | None = None
+        self._loop: ServingLoop | None = None
         self._clock_lock = threading.Lock()
         self._clock_frozen_at = 0.0  # when the simulator fell behind (0: it is not)
         self._clock_lost = 0.0  # seconds reply_clock stood still so far
@@ -306,16 +73,17 @@ class SimBusServer:
             return self
         self._master, self._slave, self.device = open_pty()
         self._stop_r, self._stop_w = os.pipe()
-        self._loop = _Loop(self.bus, self._master, self.true_timing, False, self.latency_s)
+        self._loop = ServingLoop(self.bus, self._master, self.true_timing, False, self.latency_s)
         self._thread = threading.Thread(
             target=self._loop.run, args=(self._stop_r,), name=f"sim-bus {self.device}", daemon=True
         )
         self._thread.start()
-        REPLY_CLOCKS[self.device] = self.reply_clock
+        serve_port(self.device, self.port_factory)
         return self
 
     def reply_clock(self) -> float:
-        """Seconds for the SDK's reply timeouts (DynamixelBus(reply_clock=...)): wall time
+        """Seconds for the SDK's reply timeouts (the clock of port_factory's ports on a bus
+        that is not on a virtual clock): wall time
         that stands still while this simulator owes something (unread request bytes, or a
         reply already due). A timeout then means the simulated servo stayed silent, never
         that the machine was too busy to run its thread: tests on a loaded machine see the
@@ -336,21 +104,22 @@ class SimBusServer:
         """The bus's clock (a VirtualClock where the bus was made with one)."""
         return self.bus.clock
 
-    def port_handler(self, latency_ms: float = 16.0):
+    def port_handler(self, latency_ms: float = 16.0, clock: Callable[[], float] | None = None):
         """A dynamixel-sdk PortHandler for this server's device. On a virtual clock it drives
         the clock (see twin.hardware.sim.port); ``latency_ms`` sets its reply timeouts as the
-        SDK's LATENCY_TIMER does."""
-        from twin.hardware.sim.port import SimPortHandler
-
+        SDK's LATENCY_TIMER does; ``clock`` times them on another bus clock (default: the
+        bus's own)."""
         if self._loop is None:
             raise HardwareError("start the simulated bus server before opening a port on it")
-        return SimPortHandler(self.device, latency_ms, self._loop)
+        return SimPortHandler(self.device, latency_ms, self._loop, clock)
 
-    def port_factory(self, port_name: str, latency_ms: float):
-        """For DynamixelBus(port_factory=...): its port handler on this server."""
+    def port_factory(self, port_name: str, latency_ms: float) -> SimPortHandler:
+        """For DynamixelBus(port_factory=...): its port handler on this server, on the bus's
+        virtual clock, or else on reply_clock."""
         if port_name != self.device:
             raise HardwareError(f"this simulated bus serves {self.device}, not {port_name}")
-        return self.port_handler(latency_ms)
+        virtual = self._loop is not None and self._loop.virtual
+        return self.port_handler(latency_ms, None if virtual else self.reply_clock)
 
     @property
     def stats(self) -> dict[str, int]:
@@ -368,7 +137,7 @@ class SimBusServer:
     def close(self) -> None:
         if self._thread is None:
             return
-        REPLY_CLOCKS.pop(self.device, None)
+        withdraw_port(self.device)
         os.write(self._stop_w, b"x")
         self._thread.join(timeout=5)
         self._thread = None
@@ -401,7 +170,7 @@ def serve_forever(
     master, slave, device = open_pty()
     stop_r, stop_w = os.pipe()
     try:
-        loop = _Loop(bus, master, true_timing, true_timing, latency_s)
+        loop = ServingLoop(bus, master, true_timing, true_timing, latency_s)
         if on_ready is not None:
             on_ready(device)
         until = None if duration_s is None else time.perf_counter() + duration_s
@@ -437,7 +206,7 @@ def child_main(
     conn = Connection(control_fd)
     bus = make_bus(**bus_kwargs)
     master, slave, device = open_pty()
-    loop = _Loop(bus, master, true_timing, true_timing, latency_s)
+    loop = ServingLoop(bus, master, true_timing, true_timing, latency_s)
 
     def send(message) -> bool:
         """False once the parent is gone (it may give up on a slow start and close)."""
@@ -546,7 +315,7 @@ class SimBusProcess:
             }
         )
         cmd = [sys.executable, "-m", "twin.hardware.sim", "--control-fd", str(theirs.fileno())]
-        # a session of its own, as the arm host has (twin.hardware.host.host): its own share of
+        # a session of its own, as the arm host has (twin.hardware.host): its own share of
         # the CPU where the kernel groups tasks by session
         self._proc = subprocess.Popen(
             [*cmd, "--spec", spec],

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from twin.assets.assimp_lib import assimp
+from twin.assets.assimp.library import assimp
 from twin.errors import ModelError
 
 FORMATS = {

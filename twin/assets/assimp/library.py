@@ -11,7 +11,7 @@ does not search. Here the library is chosen in this order:
 
 pyassimp is then imported with its search restricted to that library's folder
 (or, when it was imported already, re-bound to that library), its struct layout
-is corrected (:mod:`twin.assets.assimp_fix`), and a tiny skinned, animated model
+is corrected (:mod:`twin.assets.assimp.layout`), and a tiny skinned, animated model
 is imported from memory as a self-test of the layout. A loaded shared library is
 process-wide by nature, so the result is kept for the process (``assimp()``).
 With no usable library a ModelError says how to get one."""
@@ -26,6 +26,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from twin.assets.assimp import layout
+from twin.assets.assimp.selftest import check_layout
 from twin.errors import ModelError
 
 ENV_VAR = "TWIN_LIBASSIMP"
@@ -212,12 +214,8 @@ def assimp() -> Assimp:
     ) = bound[1:]
     lib_cls.dll.aiGetErrorString.restype = ctypes.c_char_p
 
-    from twin.assets import assimp_fix
-
-    assimp_fix.apply(structs, core._assimp_lib)
+    layout.apply(structs, core._assimp_lib)
     lib = Assimp(path, origin, version, pyassimp, core, structs, postprocess, lib_cls.dll)
-    from twin.assets.selftest import check_layout
-
     check_layout(lib)
     _loaded.append(lib)
     return lib

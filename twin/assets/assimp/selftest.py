@@ -12,6 +12,7 @@ import ctypes
 
 import numpy as np
 
+from twin.assets.gltf import GltfBuilder
 from twin.errors import ModelError
 
 WEIGHTS = np.array([0.25, 0.5, 0.75])
@@ -21,8 +22,6 @@ KEY_TIMES = np.array([0.0, 0.5, 2.0])
 
 def probe_gltf() -> bytes:
     """A 3-vertex, 2-joint model with a 3-key rotation animation (embedded buffer)."""
-    from twin.assets.gltf import GltfBuilder
-
     b = GltfBuilder("twin layout self-test")
     mesh = b.mesh(
         "probe",

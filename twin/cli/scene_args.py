@@ -1,0 +1,277 @@
+"""What `twin render` and `twin view` read from the command line: sizes, vectors and
+angles checked as they are typed, the scene and camera argument groups, --pose, and the
+camera they describe."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+import numpy as np
+
+from twin.cli.args import add_model_arguments
+from twin.errors import ConfigError
+
+
+def parse_size(text: str, largest: int = 8192) -> tuple[int, int]:
+    """argparse type for WIDTHxHEIGHT."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"size {text!r} is not WIDTHxHEIGHT, e.g. 640x480"
+        ) from None
+    if not (16 <= w <= largest and 16 <= h <= largest):
+        raise argparse.ArgumentTypeError(f"size {text!r}: each side must be 16..{largest} pixels")
+    return w, h
+
+
+def vec3(text: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        v = np.zeros(0)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{text!r} is not three numbers X,Y,Z")
+    return v
+
+
+def finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return v
+
+
+def fov(text: str) -> float:
+    v = finite(text)
+    if not 0 < v < 180:
+        raise argparse.ArgumentTypeError(f"--fov {text}: must be between 0 and 180 degrees")
+    return v
+
+
+def pitch(text: str) -> float:
+    v = finite(text)
+    if not -89 <= v <= 89:
+        raise argparse.ArgumentTypeError(
+            f"--pitch {text}: must be within -89..89 degrees (straight up or down has no "
+            "defined up direction; use --eye, --target and --up for that)"
+        )
+    return v
+
+
+def positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not v > 0 or not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
+    return v
+
+
+def arm_count(text: str) -> int:
+    from twin.app import MAX_ARMS
+
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= MAX_ARMS:
+        raise argparse.ArgumentTypeError(f"--arms {text}: a whole number 1..{MAX_ARMS}")
+    return n
+
+
+def add_scene_arguments(p) -> None:
+
+    add_model_arguments(p)
+    p.add_argument(
+        "--arms",
+        type=arm_count,
+        default=1,
+        metavar="N",
+        help=(
+            "a fleet: N copies of the model on a square grid, each at its own phase of the "
+            "clip, drawn instanced (default 1)"
+        ),
+    )
+    p.add_argument(
+        "--clip",
+        metavar="NAME|FILE",
+        help=(
+            "a clip embedded in the model (by name, see `twin model show`), a bundled clip "
+            "(wave) or a twin clip file (.json). Default: the model's first clip; wave for "
+            "the bundled arm; none (rest pose) for a model without clips"
+        ),
+    )
+
+
+def add_camera_arguments(p) -> None:
+    g = p.add_argument_group(
+        "camera", "Default: orbit the arm from yaw 45°, pitch 20°, far enough to fit it."
+    )
+    g.add_argument("--eye", type=vec3, metavar="X,Y,Z", help="camera position (m)")
+    g.add_argument("--target", type=vec3, metavar="X,Y,Z", help="point looked at (m)")
+    g.add_argument("--up", type=vec3, metavar="X,Y,Z", help="up direction (default 0,1,0)")
+    g.add_argument(
+        "--fov",
+        type=fov,
+        metavar="DEG",
+        default=40.0,
+        help="vertical field of view (default 40)",
+    )
+    g.add_argument("--yaw", type=finite, metavar="DEG", help="orbit angle about +Y, from +Z")
+    g.add_argument("--pitch", type=pitch, metavar="DEG", help="orbit elevation")
+    g.add_argument("--distance", type=positive, metavar="M", help="orbit distance")
+
+
+def parse_pose(text: str, skeleton):
+    """--pose text → a Pose of skeleton (unlisted joints at rest).
+
+    JOINT=V for a joint with an axis: degrees about a revolute joint's axis,
+    millimetres along a prismatic one. JOINT=X,Y,Z for a free joint (a character's,
+    see skeleton.free_joints): a
+    rotation from its rest orientation by X, then Y, then Z degrees about its own
+    axes (intrinsic XYZ), e.g. "L_elbow=0,0,45,shoulder=30". Entries are separated
+    by commas or semicolons; a number after a free joint's first belongs to it."""
+    from twin.animation.skeleton import free_joints
+    from twin.math import quat_mul
+    from twin.math.euler import quat_from_euler_xyz
+
+    names = set(skeleton.joint_names)
+    free_names = set(free_joints(skeleton))
+    items: list[tuple[str, list[str]]] = []
+    for token in filter(None, (t.strip() for t in text.replace(";", ",").split(","))):
+        name, sep, number = token.partition("=")
+        if sep:
+            items.append((name.strip(), [number]))
+        elif items:
+            items[-1][1].append(token)
+        else:
+            raise ConfigError(f"--pose: {token!r} is not JOINT=DEG")
+    values = skeleton.joint_values(skeleton.rest_pose())
+    free: dict[int, np.ndarray] = {}
+    for name, numbers in items:
+        if name not in names:
+            posable = [
+                n for i, n in enumerate(skeleton.joint_names)
+                if skeleton.joint_types[i] != "fixed" or n in free_names
+            ]  # fmt: skip
+            close = [n for n in posable if name.lower() in n.lower()][:3]
+            hint = f"did you mean {', '.join(close)}? " if close else ""
+            shown = ", ".join(posable[:8]) + (
+                f", … ({len(posable) - 8} more)" if len(posable) > 8 else ""
+            )
+            raise ConfigError(
+                f"--pose: unknown joint {name!r}; {hint}valid joints: {shown} "
+                "(`twin model show FILE` lists them)"
+            )
+        try:
+            v = np.array([float(x) for x in numbers])
+        except ValueError:
+            raise ConfigError(f"--pose: {name}={','.join(numbers)!r} is not a number") from None
+        if not np.all(np.isfinite(v)):
+            raise ConfigError(f"--pose: {name}={','.join(numbers)} is not a finite number")
+        j = skeleton.index(name)
+        kind = skeleton.joint_types[j]
+        if name in free_names:
+            if len(v) != 3:
+                raise ConfigError(
+                    f"--pose: joint {name!r} has no axis: give a rotation as X,Y,Z degrees, "
+                    f"e.g. {name}=0,0,45"
+                )
+            free[j] = quat_from_euler_xyz(np.radians(v))
+            continue
+        if kind == "fixed":
+            raise ConfigError(f"--pose: joint {name!r} is fixed")
+        if len(v) != 1:
+            raise ConfigError(
+                f"--pose: joint {name!r} is {kind}: give one value "
+                f"({'degrees' if kind == 'revolute' else 'millimetres'}), e.g. {name}=30"
+            )
+        values[j] = math.radians(v[0]) if kind == "revolute" else v[0] * 1e-3
+    pose = skeleton.pose_from_values(values)
+    for j, q in free.items():
+        pose.rotations[j] = quat_mul(skeleton.rest_rotations[j], q)
+    skeleton.apply_mimic(pose)
+    return pose
+
+
+def apply_camera(args, scene, aspect: float) -> None:
+    from twin.render.camera import clip_planes, frame_camera
+    from twin.render.scene import scene_bounds
+    from twin.scene import Camera
+
+    cam = scene.world.get(scene.camera, Camera)
+    cam.fovy = math.radians(args.fov)
+    lo, hi = scene.framing if scene.framing is not None else scene_bounds(scene.world)
+    orbit = frame_camera(
+        cam,
+        lo,
+        hi,
+        yaw_deg=45.0 if args.yaw is None else args.yaw,
+        pitch_deg=20.0 if args.pitch is None else args.pitch,
+        aspect=aspect,
+    )
+    if args.distance is not None:
+        orbit.distance = args.distance
+    if args.target is not None:
+        orbit.target = args.target
+    orbit.apply(cam)
+    if args.eye is not None:
+        cam.eye = args.eye
+    if args.up is not None:
+        cam.up = args.up
+    forward = np.asarray(cam.target, float) - np.asarray(cam.eye, float)
+    if np.linalg.norm(forward) < 1e-9:
+        raise ConfigError("camera: --eye and --target are the same point")
+    up = np.asarray(cam.up, float)
+    if np.linalg.norm(up) < 1e-9:
+        raise ConfigError("camera: --up must not be the zero vector")
+    if np.linalg.norm(np.cross(forward / np.linalg.norm(forward), up / np.linalg.norm(up))) < 1e-6:
+        raise ConfigError(
+            f"camera: --up {','.join(f'{v:g}' for v in up)} is parallel to the view direction "
+            "(from --eye to --target); give an --up across it, e.g. --up 0,0,-1"
+        )
+    clip_planes(cam, lo, hi)
+
+
+def warn_outside_limits(scene, args) -> None:
+    """A clip key or --pose value outside the model's joint limits renders as given, with a
+    warning naming it (the wrong unit, a typo): the picture would not show the cause."""
+    from twin.animation import AnimationPlayer
+    from twin.animation.clip import Clip, Track
+    from twin.animation.limits import clip_outside_limits
+    from twin.scene import Rig
+
+    limits = getattr(scene.model, "joint_limits", None) or {}
+    if not limits:
+        return
+    if args.pose is not None:
+        sk = scene.world.get(scene.rig, Rig).skeleton
+        tracks = {}
+        for item in args.pose.replace(";", ",").split(","):  # JOINT=V of joints with an axis
+            name, _, number = item.partition("=")
+            name = name.strip()
+            if name not in limits or name not in sk.joint_names:
+                continue
+            kind = sk.joint_types[sk.index(name)]
+            if kind not in ("revolute", "prismatic"):
+                continue
+            v = float(number)  # parse_pose has checked it
+            v = math.radians(v) if kind == "revolute" else v * 1e-3
+            value_kind = "angle" if kind == "revolute" else "position"
+            tracks[name] = Track(np.zeros(1), values=np.array([v]), value_kind=value_kind)
+        problems = clip_outside_limits(Clip("--pose", tracks), limits)
+        problems = [p.replace("tracks.", "--pose ").replace(" at 0 s", "") for p in problems]
+    else:
+        player = scene.world.try_get(scene.rig, AnimationPlayer)
+        if player is None:
+            return
+        problems = clip_outside_limits(player.clip, limits)
+    for p in problems:
+        print(f"warning: {p}; rendered as given", file=sys.stderr)

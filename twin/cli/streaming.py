@@ -1,0 +1,109 @@
+"""The arm from a command: its model skeleton, a World with its rig, the arm host
+started on it, frames at about 30 Hz with status lines until --duration, a fault or
+Ctrl-C (what drive, mirror, record and calibrate share)."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from twin.cli.args import load_model_for, serial_port
+from twin.cli.endings import interrupted
+from twin.exit_guard import note
+from twin.hardware.config import ArmConfig
+
+
+def arm_skeleton(args, config: ArmConfig):
+    """The skeleton of --model, else of the config's model, else of the bundled arm."""
+
+    return load_model_for(args, config).skeleton
+
+
+def format_values(names, types, values) -> str:
+    parts = []
+    for name, kind, v in zip(names, types, values, strict=True):
+        if kind == "prismatic":
+            parts.append(f"{name} {v * 1000:+7.2f} mm")
+        else:
+            parts.append(f"{name} {np.degrees(v):+7.2f}°")
+    return "  ".join(parts)
+
+
+def world_with_rig(skeleton, clip=None):
+    from twin.animation.player import AnimationPlayer
+    from twin.ecs import World
+    from twin.scene import AnimationSystem, Rig
+
+    world = World()
+    arm = world.create_entity("arm")
+    world.add(arm, Rig(skeleton))
+    if clip is not None:
+        world.add(arm, AnimationPlayer(clip, loop="repeat"))
+        world.add_system(AnimationSystem())
+    return world, arm
+
+
+def arm_system(config, device, baud, rate=None, skeleton=None):
+    """The arm's bus loop, in an arm host process of its own (twin.hardware.host)."""
+    from twin.hardware.host import make_hardware
+
+    return make_hardware(config, skeleton, port=device, baudrate=baud, rate_hz=rate)
+
+
+def stream(args, config, world, mode, banner, status, on_cycle=None):
+    """A HardwareSystem on world's rig in mode, frames until --duration, a fault (status 1)
+    or Ctrl-C (an emergency stop, 130), then stopped (on_exit). Returns (status, system).
+    on_cycle(cycle) sees every finished cycle (in the caller's thread with an arm host)."""
+    with serial_port(args, config) as (device, baud):
+        hw = arm_system(config, device, baud, args.rate)
+        hw.on_cycle = on_cycle
+        world.add_system(hw)
+        try:
+            hw.start()
+            world.update(0.0)
+            hw.set_mode(mode)
+            print(banner(hw), flush=True)
+            if hw.scheduling is not None:
+                print(f"bus loop: {hw.scheduling.words}", flush=True)
+            return frame_loop(args, hw, world, status), hw
+        except KeyboardInterrupt as exc:
+            return interrupted(exc, config, hw=hw), hw
+        finally:
+            hw.stop()
+
+
+SLOW_RATE = 0.8  # a bus loop below this share of its target rate is warned about
+
+
+def frame_loop(args, hw, world, status) -> int:
+    """Frames at ~30 Hz (the bus thread runs at its own rate); a status line twice a second;
+    one warning if the bus loop runs far below its target rate."""
+    t0 = last = time.perf_counter()
+    shown = t0
+    warned = False
+    while True:
+        time.sleep(1 / 30)
+        now = time.perf_counter()
+        world.update(now - last)
+        last = now
+        if hw.state in ("fault", "hardware_error", "estop"):
+            print(f"stopped: {hw.fault}", file=sys.stderr, flush=True)
+            return 1
+        if now - shown >= 0.5:
+            shown = now
+            print(f"{now - t0:6.1f} s  {status(hw)}", flush=True)
+            if not warned and now - t0 >= 2.0 and 0 < hw.cycle_hz < SLOW_RATE * hw.rate_hz:
+                warned = True
+                note(slow_rate_warning(hw.cycle_hz, hw.rate_hz))
+        if args.duration is not None and now - t0 >= args.duration:
+            return 0
+
+
+def slow_rate_warning(measured: float, target: float) -> str:
+    return (
+        f"warning: the bus loop runs at {measured:.1f} Hz of the {target:g} Hz asked: the "
+        "machine is busy, or the baud rate and the adapter's latency cannot carry it; "
+        "goals arrive late and less smoothly"
+    )

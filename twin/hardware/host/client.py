@@ -1,0 +1,350 @@
+"""The parent side of the arm host: ArmHostClient, and make_hardware that picks it.
+
+ArmHostClient has HardwareSystem's interface (start, stop, set_mode, emergency_stop,
+recover, play, set_pose, update as an ECS system at order 60, and the same attributes):
+it spawns the host (twin.hardware.host.server) in a fresh interpreter, sends it requests
+on the channel (twin.hardware.host.channel) and reads its status block
+(twin.hardware.host.status). The in-process HardwareSystem stays for tests and the
+library API.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from multiprocessing import shared_memory
+from multiprocessing.connection import Connection
+
+import numpy as np
+
+from twin.animation.clip import Clip
+from twin.animation.skeleton import Pose, Skeleton
+from twin.errors import HardwareError
+from twin.hardware.config import ArmConfig
+from twin.hardware.drive.controller import DriveController
+from twin.hardware.drive.playback import Source
+from twin.hardware.drive.states import parse_mode
+from twin.hardware.dxl.bus import DynamixelBus
+from twin.hardware.dxl.port import served_port_factory
+from twin.hardware.dxl.port_lock import command_line
+from twin.hardware.ecs_adapter import HardwareSystem, publish_rig
+from twin.hardware.host.channel import START_TIMEOUT_S, Cmd, HostLink, HostSpec, Play, PoseTarget
+from twin.hardware.host.status import STATES, CycleRecord, HostStatusView, StatusBlock
+from twin.hardware.realtime import Scheduling, parse_realtime
+
+
+class ArmHostClient(HostStatusView):
+    """HardwareSystem's interface, served by an arm host process. See the module docstring."""
+
+    order = 60
+
+    def __init__(
+        self,
+        config: ArmConfig,
+        skeleton: Skeleton | None = None,
+        *,
+        port: str | None = None,
+        baudrate: int | None = None,
+        rate_hz: float | None = None,
+        latency_ms: float | None = None,
+        realtime: str | None = None,
+        rig=None,
+        clock: Callable[[], float] = time.perf_counter,
+    ):
+        self.config = config
+        self.port = port or config.port
+        self.baudrate = int(baudrate or config.baudrate)
+        self.rate_hz = float(config.rate_hz if rate_hz is None else rate_hz)
+        if self.rate_hz < 0:
+            raise HardwareError(f"rate must be ≥ 0 Hz (0 = as fast as possible), got {rate_hz}")
+        self.latency_ms = latency_ms
+        self.realtime = parse_realtime(config.realtime if realtime is None else realtime)
+        self.scheduling: Scheduling | None = None  # what the host got (set when it started)
+        self.clock = clock
+        self.rig = rig
+        self.joint_names = config.joint_names
+        # for names in messages only: the port is the host's
+        self.bus = DynamixelBus(self.port, self.baudrate, config.servo_ids, config.joint_names)
+        # the local side of the joint map and the limiter's numbers (no bus traffic)
+        self._local = DriveController(config, self.bus, self.rate_hz, skeleton, clock)
+        self.on_cycle: Callable[[CycleRecord], None] | None = None
+        self._proc = None
+        self._conn = None
+        self._sock = None
+        self._shm: shared_memory.SharedMemory | None = None
+        self._block: StatusBlock | None = None
+        self._link: HostLink | None = None
+        self._seen = 0  # ring head already handed to on_cycle
+        self._last = None  # (header, now, fault) of the latest read
+        self._sent_clip: tuple[int, int] | None = None
+        self._measured_cache: tuple[np.ndarray, Pose] | None = None
+        self._bound_skeleton = skeleton
+        self.exit_unconfirmed: list[int] | None = None  # set when on_exit was applied
+        self.exit_action = "torque off"  # what on_exit did, in words
+
+    # ------------------------------------------------------------------ process
+
+    @property
+    def running(self) -> bool:
+        return self._proc is not None and self._proc.poll() is None
+
+    def _spawn(self) -> None:
+        n = len(self.config.joints)
+        self._shm = shared_memory.SharedMemory(create=True, size=StatusBlock.size(n))
+        self._block = StatusBlock(self._shm, n)
+        self._block.header[:] = 0
+        self._block.header[StatusBlock.FAULT_LEN] = -1
+        ours, theirs = socket.socketpair()
+        spec = HostSpec(
+            self.config,
+            self._local.skeleton,
+            self.port,
+            self.baudrate,
+            self.rate_hz,
+            self.latency_ms,
+            os.getpid(),
+            command_line(),
+            self._shm.name,
+            self.realtime,
+        )
+        # a fresh interpreter (not multiprocessing's spawn, which re-imports the caller's
+        # main module): python -m twin.hardware.host, the channel on an inherited socket.
+        # In a session of its own: where the kernel groups tasks by session (autogroup),
+        # the host gets its fair share against the caller's whole group, not against each
+        # of a renderer's threads, and is woken on time without any privilege; and the
+        # terminal's signals reach the caller only, which tells the host (or ends, which
+        # the host sees).
+        cmd = [sys.executable, "-m", "twin.hardware.host", str(theirs.fileno())]
+        self._proc = subprocess.Popen(
+            cmd, pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, start_new_session=True
+        )
+        theirs.close()
+        self._sock = ours
+        conn = self._conn = Connection(os.dup(ours.fileno()))
+        conn.send(spec)
+        if not conn.poll(START_TIMEOUT_S):
+            self._kill()
+            raise HardwareError("arm host process did not start")
+        try:
+            ready = conn.recv()
+        except BaseException:
+            self._kill()
+            raise HardwareError("arm host process exited during start") from None
+        if not ready.ok:
+            self._kill()
+            raise ready.result
+        self.scheduling = ready.result
+        self._link = HostLink(conn)
+
+    def _request(self, cmd: Cmd, payload=None, timeout: float = 30.0):
+        if not self.running:
+            raise HardwareError(f"{self.bus.where()}: the arm host is not running")
+        return self._link.request(cmd, payload, timeout, self.bus.where())
+
+    def _post(self, msg) -> None:
+        if self.running:
+            self._link.post(msg)
+
+    def _kill(self) -> None:
+        if self.running:
+            self._proc.terminate()
+            self._proc.wait(5)
+        self._cleanup()
+
+    def _cleanup(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+        if self._link is not None:
+            self._link.join(5)
+            self._link = None
+        self._proc = None
+        if self._shm is not None:
+            self._last = self._read_status()  # the final status stays readable
+            self._block = None
+            try:
+                self._shm.close()
+            except BufferError:  # a view handed out earlier is still alive
+                pass
+            self._shm.unlink()
+            self._shm = None
+
+    def start(self, mode: str = "off") -> ArmHostClient:
+        """Start the arm host: it opens the port, checks every servo, starts the loop."""
+        if self.running:
+            self.set_mode(mode)
+            return self
+        self._spawn()
+        try:
+            self._request(Cmd.START, "off")
+        except KeyboardInterrupt:
+            raise  # the host stays up for the emergency stop that follows
+        except BaseException:
+            self.stop()
+            raise
+        if mode != "off":
+            self.set_mode(mode)
+        return self
+
+    def stop(self) -> list[int] | None:
+        """on_exit in the host, then the host ends. Returns the ids that did not confirm
+        on_exit (also kept as exit_unconfirmed), or None when nothing was streaming."""
+        if self.running:
+            try:
+                self.exit_unconfirmed, self.exit_action = self._request(Cmd.STOP, timeout=10.0)
+            except HardwareError:
+                self.exit_unconfirmed = list(self.config.servo_ids)  # unknown: say so
+            try:
+                self._proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self._proc.terminate()
+                self._proc.wait(5)
+        if self._proc is not None or self._shm is not None:
+            self._cleanup()
+        return self.exit_unconfirmed
+
+    def __enter__(self) -> ArmHostClient:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # ------------------------------------------------------------------ commands
+
+    def set_mode(self, mode: str) -> None:
+        self._request(Cmd.MODE, parse_mode(mode).value)
+
+    def emergency_stop(self) -> list[int]:
+        """Torque off on every servo now, through the channel (from any thread)."""
+        if not self.running:
+            return list(self.config.servo_ids)
+        try:
+            return self._request(Cmd.ESTOP, timeout=10.0)
+        except HardwareError:
+            return list(self.config.servo_ids)
+
+    def recover(self) -> None:
+        self._request(Cmd.RECOVER, timeout=30.0)
+
+    def bind(self, skeleton: Skeleton) -> None:
+        self._local.bind(skeleton)
+        self._bound_skeleton = skeleton
+        self._measured_cache = None
+        if self.running:
+            self._request(Cmd.BIND, skeleton)
+
+    def play(self, clip: Clip, playhead: float = 0.0, speed: float = 1.0, loop: str = "repeat"):
+        """Drive a clip by clock time (no watchdog); a clip the rig cannot play raises."""
+        self._local.play(clip, playhead, speed, loop)  # refuses other joints here
+        self._request(Cmd.PLAY, self._play_msg(self._local.source))
+
+    def set_pose(self, pose: Pose) -> None:
+        self._post(PoseTarget.of(self.clock(), pose))
+
+    def _play_msg(self, src: Source) -> Play:
+        key = (id(src.clip), src.clip.version)
+        clip = None if key == self._sent_clip else src.clip
+        self._sent_clip = key
+        return Play(
+            key, clip, src.wall, src.playhead, src.speed, src.playing, src.loop, src.expires
+        )
+
+    def update(self, world, dt: float) -> None:
+        """ECS hook (order 60): publish the rig's animation to the host; in mirror, pose the
+        rig from the measurement; hand finished cycles to on_cycle."""
+        source = publish_rig(self, world)
+        if source is not None:
+            if source.clip is not None:
+                self._post(self._play_msg(source))
+            else:
+                self._post(PoseTarget.of(source.wall, source.pose))
+        self.poll()
+
+    def poll(self) -> None:
+        """Hand the cycles finished since the last call to on_cycle (if set)."""
+        status = self._read_status(rows=self.on_cycle is not None)
+        if status is None or status[3] is None:
+            if status is not None:
+                self._seen = int(status[0][StatusBlock.HEAD])
+            return
+        if self.on_cycle is None:
+            self._seen = int(status[0][StatusBlock.HEAD])
+            return
+        b, n, r = StatusBlock, len(self.joint_names), StatusBlock.ROW
+        for row in status[3]:
+            t, due = row[b.R_ANIM_T], row[b.R_DUE]
+            self.on_cycle(
+                CycleRecord(
+                    int(row[b.R_CYCLE]),
+                    None if np.isnan(t) else float(t),
+                    STATES[int(row[b.R_STATE])],
+                    float(row[b.R_END]),
+                    bool(row[b.R_PLAYING]),
+                    None if np.isnan(due) else float(due),
+                    float(row[b.R_START]),
+                    row[r : r + n].astype(np.int64),
+                    row[r + n : r + 2 * n].astype(np.int64),
+                    row[r + 2 * n :].astype(bool),
+                    self.joint_map,
+                )
+            )
+        self._seen = int(status[0][StatusBlock.HEAD])
+
+    @property
+    def skeleton(self) -> Skeleton | None:
+        return self._local.skeleton
+
+    @property
+    def joint_map(self):
+        return self._local.joint_map
+
+    @property
+    def limiter(self):
+        return self._local.limiter
+
+    @property
+    def measured_ticks(self) -> np.ndarray | None:
+        status = self._read_status()
+        if status is None or not status[0][StatusBlock.MEASURED]:
+            return None
+        return status[1][1].astype(np.int64)
+
+    @property
+    def measured_values(self) -> np.ndarray | None:
+        ticks = self.measured_ticks
+        if ticks is None or self.joint_map is None:
+            return None
+        return self.joint_map.values_from_ticks(ticks)
+
+    @property
+    def measured_pose(self) -> Pose | None:
+        ticks = self.measured_ticks
+        if ticks is None or self.joint_map is None:
+            return None
+        cache = self._measured_cache
+        if cache is not None and np.array_equal(cache[0], ticks):
+            return cache[1]
+        pose = self.joint_map.pose_from_ticks(ticks)
+        self._measured_cache = (ticks, pose)
+        return pose
+
+
+def make_hardware(config: ArmConfig, skeleton=None, *, process: bool | None = None, **kwargs):
+    """The arm's hardware system: served by an arm host process (process=True, what the
+    commands use) or a HardwareSystem in this process (tests, the library API). With
+    process=None the host is used unless a simulator serves the port from a thread of this
+    process (tests): its replies are timed by its own clock, which only this process has."""
+    if process is None:
+        port = kwargs.get("port") or config.port
+        process = served_port_factory(str(port)) is None
+    if process:
+        return ArmHostClient(config, skeleton, **kwargs)
+    kwargs.pop("realtime", None)  # the caller's own scheduling is not ours to change
+    return HardwareSystem(config, skeleton, **kwargs)

@@ -1,0 +1,57 @@
+"""The viewer's hardware actions: emergency stop, recover, drive / mirror / off, and
+the status lines of the servo bus the viewer drives or mirrors.
+"""
+
+from __future__ import annotations
+
+from twin.errors import TwinError
+from twin.render.gui.state import ViewerState
+
+
+class HardwareActions(ViewerState):
+    """Actions on the HardwareSystem in ``hardware`` (None: no servo bus)."""
+
+    def emergency_stop(self) -> None:
+        if self.hardware is None:
+            self.message = "no servo bus (start with --sim or --port)"
+            return
+        unconfirmed = self.hardware.emergency_stop()
+        self.message = "EMERGENCY STOP: torque off" + (
+            f" (not confirmed by ids {unconfirmed})" if unconfirmed else ""
+        )
+
+    def recover_hardware(self) -> None:
+        if self.hardware is not None:
+            self._hardware_call(self.hardware.recover)
+
+    def set_hardware_mode(self, mode: str) -> None:
+        hw = self.hardware
+        if hw is not None:
+            self._hardware_call(lambda: hw.set_mode(mode))
+
+    def _hardware_call(self, action) -> None:
+        """Run a hardware action; a refusal (servo outside its limits, cancelled by an
+        emergency stop, ...) becomes the GUI's message instead of closing the viewer."""
+        try:
+            action()
+        except TwinError as exc:
+            self.message = f"hardware: {exc}"
+            return
+        hw = self.hardware
+        assert hw is not None  # the actions above run only on an attached arm
+        self.message = f"hardware: {hw.mode}, {hw.state}"
+
+    def hardware_lines(self) -> list[str]:
+        hw = self.hardware
+        if hw is None:
+            return []
+        lines = [f"{hw.mode}  state {hw.state}  {hw.cycle_hz:6.1f} Hz  {hw.cycles} cycles"]
+        scheduling = getattr(hw, "scheduling", None)  # (an arm host's)
+        if scheduling is not None:
+            lines.append(f"bus loop: {'real-time' if scheduling.realtime else 'normal'} priority")
+        if hw.fault:
+            lines.append(f"fault: {hw.fault}")
+        if hw.mode == "drive":
+            for name, err in zip(hw.joint_names, hw.tracking_error_deg, strict=True):
+                lines.append(f"  {name:<10} error {err:+6.2f}°")
+        return lines
