@@ -19,9 +19,13 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/twin demo $(ARGS)
 
+# ruff, then the layers (import-linter's contracts in pyproject.toml, on the real import
+# graph), then the type checker (mypy, configured in pyproject.toml)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check twin tests tools
 	$(VENV)/bin/ruff format --check twin tests tools
+	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
 
 test: lint
 	$(VENV)/bin/python -m pytest $(ARGS); rc=$$?; \

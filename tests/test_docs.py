@@ -16,7 +16,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-PAGES = ["README.md", "scene-graph.md", "skinning.md", "interpolation.md", "ecs.md"]
+PAGES = ["README.md", "scene-graph.md", "skinning.md", "interpolation.md", "ecs.md", "house.md"]
 SMALL = (160, 120)
 #: Figure sizes at the SMALL panel (width, height in pixels).
 SMALL_SIZES = {

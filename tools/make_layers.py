@@ -1,9 +1,9 @@
-"""Draw docs/img/layers.png: twin's layers as the import-linter contract in pyproject.toml
+"""Draw docs/house/layers.png: twin's layers as the import-linter contract in pyproject.toml
 states them, each package a box (sized by its lines of code), and an arrow for every pair
 of packages one of which imports the other, with how many imports, from the real import
 graph (grimp, which import-linter uses: imports inside functions included).
 
-    python tools/make_layers.py [--out docs/img/layers.png]
+    python tools/make_layers.py [--out docs/house/layers.png]
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ def draw(out: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "img" / "layers.png")
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "house" / "layers.png")
     draw(ap.parse_args(argv).out)
     return 0
 

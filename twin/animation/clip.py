@@ -11,6 +11,7 @@ Sampling lives in twin.animation.sampler (ClipSampler, sampler_for)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -91,12 +92,19 @@ class Track:
         values = np.zeros((len(self.times), skeleton.joint_count))
         values[:, j] = self.values
         pose = skeleton.pose_from_values(values)
-        arrays = {"scales": self.scales}
         if kind == "revolute":
-            arrays["rotations"] = pose.rotations[:, j]
-        else:
-            arrays["translations"] = pose.translations[:, j]
-        return Track(self.times, interpolation=self.interpolation, **arrays)
+            return Track(
+                self.times,
+                rotations=pose.rotations[:, j],
+                scales=self.scales,
+                interpolation=self.interpolation,
+            )
+        return Track(
+            self.times,
+            translations=pose.translations[:, j],
+            scales=self.scales,
+            interpolation=self.interpolation,
+        )
 
 
 @dataclass
@@ -138,7 +146,10 @@ class Clip:
         time = float(time)
         track = self.tracks.get(joint)
         if track is None:
-            given = {_channel(k): np.asarray(v, float)[None] for k, v in values.items()}
+            # channel name -> its one key; Any, as **given also fills Track's str fields
+            given: dict[str, Any] = {
+                _channel(k): np.asarray(v, float)[None] for k, v in values.items()
+            }
             kind = value_kind if "value" in values else None
             self.tracks[joint] = Track(np.array([time]), value_kind=kind, **given)
             self.touch()
@@ -161,8 +172,8 @@ class Clip:
             i = int(np.searchsorted(times, time))
             new_times = np.insert(times, i, time)
             for c, arr in arrays.items():
-                given = values.get(_key(c))
-                fill = given if given is not None else _sample_track(track, c, time)
+                key_value = values.get(_key(c))
+                fill = key_value if key_value is not None else _sample_track(track, c, time)
                 arrays[c] = np.insert(arr, i, fill, axis=0)
         self.tracks[joint] = track.with_arrays(new_times, **arrays)
         self.touch()

@@ -23,6 +23,7 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -115,7 +116,7 @@ def clip_from_dict(doc, path="<clip>") -> Clip:
         if np.any(np.diff(times) <= 0):
             fail(f"{key}.times", "times must be strictly increasing")
         k = len(times)
-        arrays = {}
+        arrays: dict[str, Any] = {}  # Track's keywords: arrays, and value_kind a str
         if "angle" in td and "position" in td:
             fail(key, "give 'angle' (revolute) or 'position' (prismatic), not both")
         if "angle" in td:

@@ -15,7 +15,7 @@ from twin.animation.clip import Clip
 TOLERANCE = 1e-6  # rad or m: a key written at the limit with rounding is at the limit
 
 
-def _fmt(value: float, kind: str) -> str:
+def _fmt(value: float, kind: str | None) -> str:
     value = float(value)
     return f"{value * 1000:g} mm" if kind == "position" else f"{math.degrees(value):.4g}°"
 

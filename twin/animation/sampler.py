@@ -6,6 +6,8 @@ sampler_for keeps one packed until its clip or skeleton changes."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from twin.animation.clip import (
@@ -62,9 +64,12 @@ class ClipSampler:
             tracks = [(n, t) for n, t in resolved.items() if getattr(t, channel) is not None]
             if tracks:
                 self._packs[channel] = self._pack(channel, tracks)
-        n = skeleton.joint_count if skeleton is not None else -1
+        joint_count = skeleton.joint_count if skeleton is not None else -1
         for p in self._packs.values():  # tracks of every joint in order: no scatter
-            p["whole"] = bool(len(p["joints"]) == n and np.array_equal(p["joints"], np.arange(n)))
+            p["whole"] = bool(
+                len(p["joints"]) == joint_count
+                and np.array_equal(p["joints"], np.arange(joint_count))
+            )
         # channels keyed at the same times on the same tracks (translation and rotation
         # of one keyframe, say) share one timeline
         self._lines: list[dict] = []
@@ -89,19 +94,19 @@ class ClipSampler:
         )
 
     def _pack(self, channel: str, tracks):
-        starts, ends, times, values, modes = [], [], [], [], []
+        starts, ends, times, value_parts, modes = [], [], [], [], []
         offset = 0
         for _, t in tracks:
             k = len(t.times)
             starts.append(offset)
             ends.append(offset + k - 1)
             times.append(t.times)
-            values.append(getattr(t, channel))
+            value_parts.append(getattr(t, channel))
             modes.append(INTERPOLATIONS.index(t.interpolation or self.clip.interpolation))
             offset += k
         start, end = np.array(starts), np.array(ends)
         all_times = np.concatenate(times)
-        values = np.concatenate(values)
+        values = np.concatenate(value_parts)
         # Per key i, everything about the segment i → i+1 that does not depend on t:
         # 1 / duration, the next key's value (sign-aligned for rotations), and for
         # slerp the arc angle θ and 1 / sin θ. A track's last key is a segment of
@@ -114,7 +119,7 @@ class ClipSampler:
         mode = np.repeat(modes, end - start + 1)
         inv_dt[mode == 2] = 0.0  # step holds the earlier key
         v1 = values[nxt]
-        pack = {
+        pack: dict[str, Any] = {
             "start": start,
             "end": end,
             "times": all_times,
@@ -239,6 +244,7 @@ class ClipSampler:
                     self._interpolate(channel, line, rows, u, values)
                     target[:, p["joints"]] = values
         if self._runtime_mimic:
+            assert self.skeleton is not None  # runtime mimic comes from the skeleton
             self.skeleton.apply_mimic(pose)
 
     def sample_channel(self, channel: str, times: np.ndarray) -> np.ndarray:
@@ -249,7 +255,8 @@ class ClipSampler:
             return np.broadcast_to(p["constant"], (len(times),) + p["constant"].shape).copy()
         line = next(ln for ln in self._lines if channel in ln["channels"])
         out = np.empty((len(times), len(p["joints"]), CHANNEL_WIDTH[channel]))
-        self._interpolate(channel, line, *self._line_rows(line, times), out)
+        rows, u = self._line_rows(line, times)
+        self._interpolate(channel, line, rows, u, out)
         return out
 
     def sample(self, time: float) -> Pose:

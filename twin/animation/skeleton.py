@@ -167,30 +167,34 @@ class Skeleton:
 
     def _values_at(self, pose: Pose, idx) -> np.ndarray:
         """Joint values (..., len(idx)) of the joints idx (an index array or slice)."""
+        axes = self.joint_axes
+        assert axes is not None  # __post_init__ fills it
         rest_r = self.rest_rotations[idx]
         rest_conj = quat_conj(rest_r)
         moving = self._moving[idx]
         delta_q = quat_mul(rest_conj, pose.rotations[..., idx, :])
-        safe_axes = np.where(moving[:, None], self.joint_axes[idx], [1.0, 0.0, 0.0])
+        safe_axes = np.where(moving[:, None], axes[idx], [1.0, 0.0, 0.0])
         angles = twist_angle(delta_q, safe_axes)
         # a prismatic axis is in the joint's own frame, so bring the offset into it
         offset = quat_rotate(
             rest_conj, pose.translations[..., idx, :] - self.rest_translations[idx]
         )
-        slide = np.sum(offset * self.joint_axes[idx], axis=-1)
+        slide = np.sum(offset * axes[idx], axis=-1)
         return np.where(self._revolute[idx], angles, np.where(self._prismatic[idx], slide, 0.0))
 
     def _set_values_at(self, pose: Pose, idx: np.ndarray, values: np.ndarray) -> None:
         """Pose the joints idx (an index array) at values (..., len(idx)), in place."""
+        axes = self.joint_axes
+        assert axes is not None  # __post_init__ fills it
         rev = idx[self._revolute[idx]]
         if len(rev):
-            q = quat_from_axis_angle(self.joint_axes[rev], values[..., self._revolute[idx]])
+            q = quat_from_axis_angle(axes[rev], values[..., self._revolute[idx]])
             pose.rotations[..., rev, :] = quat_mul(self.rest_rotations[rev], q)
         pri = idx[self._prismatic[idx]]
         if len(pri):
             shift = quat_rotate(
                 self.rest_rotations[pri],
-                self.joint_axes[pri] * values[..., self._prismatic[idx], None],
+                axes[pri] * values[..., self._prismatic[idx], None],
             )
             pose.translations[..., pri, :] = self.rest_translations[pri] + shift
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -56,7 +56,7 @@ class UrdfVisuals:
         """Materials a visual may name: the robot's, and (as urdfdom does) those a
         visual defines with a colour or texture, the first definition of a name."""
         if not hasattr(self, "_named"):
-            self._named = {}
+            self._named: dict[str, Any] = {}
             found = list(self.robot.materials) + [
                 v.material for link in self.robot.links for v in link.visuals if v.material
             ]

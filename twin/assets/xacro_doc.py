@@ -57,6 +57,7 @@ def _describe(path: Path, exc: Exception, xacro) -> str:
     names = [m.body.getAttribute("name") for m in macros if getattr(m, "body", None)]
     inside = f" in macro {names[-1]!r}" if names else ""
     text = str(exc).strip() or type(exc).__name__
-    if isinstance(getattr(exc, "exc", None), ModelError):
-        return str(exc.exc)
+    inner = getattr(exc, "exc", None)  # a ModelError raised inside $(find) comes wrapped
+    if isinstance(inner, ModelError):
+        return str(inner)
     return f"{where}: xacro{inside}: {text}"

@@ -41,8 +41,12 @@ from __future__ import annotations
 import os
 import statistics
 import time
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from twin.hardware.dxl.servo_bus import ServoBus
 
 
 def _sim(config, baud: int, realtime: bool = False):
@@ -226,7 +230,8 @@ def _goal_compute_us(config, skeleton, clip, joint_value_clips: bool, cycles: in
     from twin.hardware.drive.controller import DriveController
 
     clock = [0.0]
-    ctl = DriveController(config, None, 0, skeleton, lambda: clock[0], joint_value_clips)
+    no_bus = cast("ServoBus", None)  # the goal computation never touches the bus
+    ctl = DriveController(config, no_bus, 0, skeleton, lambda: clock[0], joint_value_clips)
     ctl.play(clip)
     ctl.limiter.reset(config.arrays.zero)
     cpu0 = time.process_time()

@@ -103,7 +103,6 @@ def run_demo(
     check_clip(clip, model)
     JointMap(model.skeleton, config)  # the config's joints are the model's, before any servo
     sim = None
-    device = port
     if port is None:
         from twin.hardware.sim import SimBusProcess
 
@@ -118,6 +117,8 @@ def run_demo(
         )
         sim.start()
         device = sim.device
+    else:
+        device = port
     try:
         rec, hw_summary = _drive(model, clip, config, device, baud, duration, fps, rate_hz)
     finally:

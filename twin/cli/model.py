@@ -91,13 +91,15 @@ def _component_names(world: World, e) -> str:
 
 def _joint_columns(model: Model, index: int) -> list[str]:
     sk = model.skeleton
+    axes = sk.joint_axes
+    assert axes is not None  # Skeleton.__post_init__ fills it
     name = sk.joint_names[index]
     kind = sk.joint_types[index]
     moving = kind != "fixed"
     t = sk.rest_translations[index] * 1e3
     cols = [
         kind,
-        fmt_axis(sk.joint_axes[index]) if moving else "",
+        fmt_axis(axes[index]) if moving else "",
         fmt_limits(kind, model.joint_limits.get(name)) if moving else "",
         "(" + ", ".join(f"{v:.1f}" for v in t) + ")",
     ]

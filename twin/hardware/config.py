@@ -110,7 +110,7 @@ def save_zero_offsets(
     text = path.read_text(encoding="utf-8")
     lines = text.splitlines(keepends=True)
     blocks: list[dict] = []  # per [[joints]] table: name, line of zero, line of id
-    current = None
+    current: dict | None = None
     for n, line in enumerate(lines):
         if _TABLE.match(line):
             current = {"name": None, "zero": None, "id": None, "min_deg": None, "max_deg": None}
@@ -144,6 +144,7 @@ def save_zero_offsets(
             line = lines[b[key]]
             body = line.rstrip("\r\n")
             m = _LIMIT[key].match(body)
+            assert m is not None, "the line matched this pattern when the block was read"
             lines[b[key]] = (
                 f"{m.group(1)}{float(value)!r}  # narrowed by twin calibrate (was {m.group(2)})"
             )
@@ -153,6 +154,7 @@ def save_zero_offsets(
         value = int(offsets[b["name"]])
         if b["zero"] is not None:
             m = _ZERO.match(lines[b["zero"]].rstrip("\r\n"))
+            assert m is not None, "the line matched _ZERO when the block was read"
             end = lines[b["zero"]][len(lines[b["zero"]].rstrip("\r\n")) :]
             lines[b["zero"]] = f"{m.group(1)}{value}{m.group(3)}{end}"
         elif b["id"] is not None:

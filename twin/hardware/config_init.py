@@ -106,13 +106,13 @@ def joint_map_text(
             + ", ".join(str(b) for b in rates)
         )
     sk = model.skeleton
-    joints = driven_joints(model, joints)
-    names = [sk.joint_names[k] for k in joints]
-    if not joints:
+    driven = driven_joints(model, joints)
+    names = [sk.joint_names[k] for k in driven]
+    if not driven:
         raise ConfigError(f"{model.path}: the model has no joint a servo could drive")
-    if len(ids) != len(joints):
+    if len(ids) != len(driven):
         raise ConfigError(
-            f"--ids: {len(ids)} id(s) for {len(joints)} joint(s); the model's driven joints, "
+            f"--ids: {len(ids)} id(s) for {len(driven)} joint(s); the model's driven joints, "
             f"in chain order: {', '.join(names)}"
         )
     lines = [
@@ -149,7 +149,7 @@ def joint_map_text(
         "watchdog_s = 0.25",
         'realtime = "auto"',
     ]
-    for k, sid in zip(joints, ids, strict=True):
+    for k, sid in zip(driven, ids, strict=True):
         jname = sk.joint_names[k]
         kind = sk.joint_types[k]
         extras = model.joint_extras.get(jname, {})

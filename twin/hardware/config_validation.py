@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import NoReturn
 
 from twin.errors import ConfigFileError
 from twin.hardware.arm_config import POSITION_RANGE, ArmConfig, JointConfig
@@ -45,7 +46,7 @@ _JOINT_REQUIRED = ("name", "servo_id", "model", "min_deg", "max_deg", "max_veloc
 
 
 def config_from_dict(doc: dict, path: Path | None = None) -> ArmConfig:
-    def fail(key, problem):
+    def fail(key: str | None, problem: str) -> NoReturn:
         raise ConfigFileError(path, key, problem)
 
     unknown = set(doc) - {"name", "model", "package_paths", "bus", "joints"}

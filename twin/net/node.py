@@ -12,7 +12,7 @@ import itertools
 import json
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import zenoh
@@ -61,7 +61,7 @@ def is_loopback(endpoint: str) -> bool:
 
 
 def open_session(
-    listen: list[str] = (), connect: list[str] = (), config_file: Path | None = None
+    listen: Sequence[str] = (), connect: Sequence[str] = (), config_file: Path | None = None
 ) -> zenoh.Session:
     if config_file is not None:
         try:

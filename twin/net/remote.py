@@ -77,7 +77,7 @@ class RemoteArm:
         self.pub_pose = n.publisher(*topics.POSE_TARGET)
         self.pub_clip = n.publisher(*topics.CLIP)
         self.pub_estop = n.publisher(*topics.EMERGENCY_STOP)
-        self._index = None
+        self._index: np.ndarray | None = None
 
     # ------------------------------------------------------------------ incoming
 

@@ -32,7 +32,11 @@ def create_headless_context(backend: str = "egl"):
     except ImportError as exc:  # pragma: no cover - moderngl is a dependency
         raise RenderError(f"moderngl is not installed ({exc}); `pip install moderngl`") from None
     try:
-        ctx = moderngl.create_standalone_context(require=REQUIRED_GL, backend=backend)
+        # moderngl's stub types **settings as Dict values; they are plain keyword values
+        ctx = moderngl.create_standalone_context(
+            require=REQUIRED_GL,
+            backend=backend,  # type: ignore[arg-type]
+        )
     except Exception as exc:
         raise RenderError(
             f"no headless OpenGL context ({backend} backend): {exc}. To fix it, {INSTALL_HINT}"

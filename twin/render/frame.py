@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import NamedTuple
 
 import numpy as np
 
@@ -106,7 +105,8 @@ class RigDraw:
         return int(self.skinning.shape[-3])
 
 
-class DrawGroup(NamedTuple):
+@dataclass(frozen=True)
+class DrawGroup:
     """Instances drawn by one call per mesh: count instances whose bones start at row
     base of the bone texture, stride rows apart."""
 
@@ -128,7 +128,7 @@ def draw_groups(rigs: list[RigDraw], bases: list[int], instancing: bool = True):
     for rig, first in zip(rigs, bases, strict=True):
         mats = [(mesh, MaterialParams.of(m)) for mesh, m in rig.meshes]
         stride, n = rig.joints, rig.instances
-        key = (
+        key: tuple = (
             tuple((id(mesh), mp.key()) for mesh, mp in mats),
             stride,
             None if rig.ghost is None else id(rig.ghost),

@@ -44,7 +44,8 @@ class HeadlessRenderer:
 
     @property
     def size(self) -> tuple[int, int]:
-        return self.renderer.size
+        w, h = self.renderer.size
+        return w, h
 
     @property
     def index(self) -> SceneIndex:

@@ -9,11 +9,15 @@ are forwarded to ImGui's IO.
 from __future__ import annotations
 
 import ctypes
+from typing import TYPE_CHECKING
 
 import numpy as np
 from imgui_bundle import imgui
 
 from twin.render.shaders import build_program
+
+if TYPE_CHECKING:
+    import moderngl
 
 
 class ModernglImGuiRenderer:
@@ -37,7 +41,7 @@ class ModernglImGuiRenderer:
             index_buffer=self.ibo,
             index_element_size=imgui.INDEX_SIZE,
         )
-        self._textures: dict[int, object] = {}
+        self._textures: dict[int, moderngl.Texture] = {}
 
     # textures (the font atlas grows on demand in ImGui >= 1.92)
 

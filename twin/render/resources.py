@@ -9,7 +9,7 @@ Every holder is a dict or a tuple of GL objects, so whoever holds them can walk 
 from __future__ import annotations
 
 from io import BytesIO
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from twin.render.bones import BONE_TEXELS, pack_bones, weight_palette
 from twin.render.geometry import FLOOR_CORNERS, mesh_streams, uv_sphere
 from twin.render.shaders import build_program
 from twin.render.uniforms import Uniforms
+
+if TYPE_CHECKING:
+    import moderngl
 
 GL_SRGB8_ALPHA8 = 0x8C43
 
@@ -69,7 +72,7 @@ class FixedResources(NamedTuple):
     """GL objects made once per renderer: the 1×1 white texture untextured materials
     sample, and the sky's, floor's and light marker's vertex arrays."""
 
-    white: object
+    white: moderngl.Texture
     sky_vao: object
     floor_vbo: object
     floor_vao: object
@@ -106,7 +109,7 @@ class BoneTexture(NamedTuple):
     """The float texture of a frame's bone rows (BONE_TEXELS texels a row) and the
     host-side rows packed into it; replaced by a larger one when a frame needs more."""
 
-    texture: object
+    texture: moderngl.Texture
     capacity: int
     rows: np.ndarray  # (capacity, BONE_TEXELS, 4) float32
 
@@ -114,9 +117,9 @@ class BoneTexture(NamedTuple):
     def fit(cls, ctx, bones: BoneTexture | None, rows: int) -> BoneTexture:
         """bones if it holds rows, else a new texture of at least twice its capacity
         (bones' texture is released)."""
-        capacity = 0 if bones is None else bones.capacity
-        if rows <= capacity:
+        if bones is not None and rows <= bones.capacity:
             return bones
+        capacity = 0 if bones is None else bones.capacity
         limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384))
         if rows > limit:
             raise RenderError(
@@ -237,7 +240,7 @@ class TextureCache(dict):
         super().__init__()
         self.ctx = ctx
 
-    def texture(self, source) -> object:
+    def texture(self, source) -> moderngl.Texture:
         """The GL texture of an image file (a path) or of encoded image bytes, made on
         first use. Its texels are sRGB-encoded (as image files and glTF keep base
         colours), so it is an sRGB texture: sampling returns linear values to light."""
@@ -252,9 +255,9 @@ class TextureCache(dict):
                 with Image.open(BytesIO(bytes(source)) if embedded else source) as im:
                     # mesh uvs follow OpenGL (v = 0 at the image's bottom row), and GL's
                     # first texel row is v = 0: upload the bottom row first
-                    im = im.convert("RGBA").transpose(Image.Transpose.FLIP_TOP_BOTTOM)
+                    rgba = im.convert("RGBA").transpose(Image.Transpose.FLIP_TOP_BOTTOM)
                     tex = self.ctx.texture(
-                        im.size, 4, im.tobytes(), internal_format=GL_SRGB8_ALPHA8
+                        rgba.size, 4, rgba.tobytes(), internal_format=GL_SRGB8_ALPHA8
                     )
             except FileNotFoundError:
                 raise RenderError(f"texture file {source} not found") from None

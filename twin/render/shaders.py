@@ -122,7 +122,7 @@ def build_program(ctx, vertex: str, fragment: str | None = None, *, varyings=(),
     sources = {"vertex_shader": load_source(vertex, directory)}
     if fragment is not None:
         sources["fragment_shader"] = load_source(fragment, directory)
-    kwargs = {k: s.text for k, s in sources.items()}
+    kwargs: dict[str, str | list[str]] = {k: s.text for k, s in sources.items()}
     if varyings:
         kwargs["varyings"] = list(varyings)
     try:

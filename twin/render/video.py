@@ -100,7 +100,9 @@ def _write_gif(path, frames, fps, progress) -> int:
     for i, frame in enumerate(frames, start=1):
         im = Image.fromarray(np.asarray(frame[..., :3], np.uint8))
         if palette is None:
-            palette = im.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=0)
+            palette = im.quantize(
+                colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+            )
             images.append(palette)
         else:
             images.append(im.quantize(palette=palette, dither=Image.Dither.NONE))
@@ -159,12 +161,14 @@ def _write_mp4(path, frames, fps, progress) -> int:
                     str(path),
                 ]
                 proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+            assert proc.stdin is not None  # opened with stdin=PIPE
             proc.stdin.write(frame.tobytes())
             n += 1
             if progress:
                 progress.update(n)
     finally:
         if proc is not None:
+            assert proc.stdin is not None and proc.stderr is not None  # both opened as PIPE
             proc.stdin.close()
             err = proc.stderr.read().decode(errors="replace")
             if proc.wait() != 0:

@@ -89,13 +89,14 @@ def _collada_clip_names(src: ImportedScene, clips: dict[str, Clip]) -> dict[str,
         root = ET.parse(src.path).getroot()
     except (ET.ParseError, OSError):
         return clips
-    names = [
+    found = [
         el.get("name") or el.get("id")
         for el in root.iter()
         if el.tag.rsplit("}", 1)[-1] == "animation_clip"
     ]
+    names = [n for n in found if n is not None]
     order = sorted(clips, key=lambda n: int(n.rsplit("_", 1)[1]))
-    if len(names) != len(order) or len(set(names)) != len(names) or None in names:
+    if len(names) != len(found) or len(names) != len(order) or len(set(names)) != len(names):
         return clips
     out = {}
     for new, old in zip(names, order, strict=True):
@@ -169,7 +170,13 @@ def _track(src: ImportedScene, clip, joint, keys, tps, node_local, above) -> Tra
             src.fail(f"{where}: keyed transform is not TRS below its parents ({exc})")
         values = {"translations": t3, "rotations": q4, "scales": s3}
     try:
-        return Track(times, interpolation=mode, **values)
+        return Track(
+            times,
+            translations=values.get("translations"),
+            rotations=values.get("rotations"),
+            scales=values.get("scales"),
+            interpolation=mode,
+        )
     except ClipError as exc:
         src.fail(f"{where}: {exc}")
 

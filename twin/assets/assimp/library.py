@@ -25,6 +25,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 
 from twin.assets.assimp import layout
 from twin.assets.assimp.selftest import check_layout
@@ -55,10 +56,10 @@ class Assimp:
     path: Path
     origin: str  # 'env' | 'cmeel' | 'system'
     version: tuple[int, int, int]
-    pyassimp: object  # the pyassimp package
-    core: object
-    structs: object
-    postprocess: object
+    pyassimp: ModuleType  # the pyassimp package
+    core: ModuleType
+    structs: ModuleType
+    postprocess: ModuleType
     dll: ctypes.CDLL
 
     def import_file(self, path: str, flags: int):
@@ -90,7 +91,7 @@ def _cmeel_dirs() -> list[Path]:
         dist = distribution("cmeel-assimp")
         for f in dist.files or ():
             if _is_lib(Path(str(f)).name):
-                dirs.append(Path(dist.locate_file(f)).parent)
+                dirs.append(Path(str(dist.locate_file(f))).parent)
     except (ImportError, PackageNotFoundError):
         pass
     for entry in sys.path:
@@ -116,8 +117,8 @@ def candidates() -> list[tuple[Path, str]]:
         out.append((Path(env), "env"))
     for d in _cmeel_dirs():
         out.extend((p, "cmeel") for p in _libs_in(d))
-    for d in _SYSTEM_DIRS:
-        out.extend((p, "system") for p in _libs_in(Path(d)))
+    for system_dir in _SYSTEM_DIRS:
+        out.extend((p, "system") for p in _libs_in(Path(system_dir)))
     found = ctypes.util.find_library("assimp")
     if found:
         out.append((Path(found), "system"))

@@ -11,6 +11,7 @@ import binascii
 import ctypes
 import urllib.parse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -129,6 +130,7 @@ def _material_props(mat) -> dict:
         if p.mIndex != 0:
             continue
         n = int(p.mDataLength)
+        v: list[Any] | str
         if p.mType == 1:
             v = list(np.frombuffer(ctypes.string_at(p.mData, n), "<f4").astype(float))
         elif p.mType == 2:

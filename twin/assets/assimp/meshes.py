@@ -33,6 +33,18 @@ class RawMesh:
         "uv_sets",
     )
 
+    name: str
+    node: int | None  # index of the node that shows it; None until place_meshes
+    positions: np.ndarray  # (N, 3)
+    normals: np.ndarray  # (N, 3)
+    uvs: np.ndarray  # (N, 2) float32
+    indices: np.ndarray
+    bones: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]
+    material: int
+    skipped: bool
+    bone_nodes: dict[str, int]
+    uv_sets: dict[int, np.ndarray]
+
 
 def read_mesh(src: ImportedScene, index: int) -> RawMesh:
     """The scene's mesh number index, checked for NaN and out-of-range data."""
@@ -136,6 +148,7 @@ def skinned_mesh(
 ) -> SkinnedMesh:
     """raw as a SkinnedMesh in the skeleton's bind space. joint_of: {node: joint};
     by_name: {bone name: node}; rest_world, inverse_bind: per joint."""
+    assert raw.node is not None, "place_meshes gives every mesh it keeps a node"
     n = len(raw.positions)
     node_world = nodes[raw.node].world
     # the mesh node's joint: itself or its nearest joint ancestor, else joint 0

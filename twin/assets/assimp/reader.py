@@ -92,6 +92,8 @@ class Node:
 
     __slots__ = ("name", "local", "parent", "meshes", "extras", "world", "addr")
 
+    addr: int  # set by read_nodes
+
     def __init__(self, name, local, parent, meshes, extras):
         self.name, self.local, self.parent, self.meshes, self.extras = (
             name,

@@ -150,9 +150,9 @@ def _skeleton(src: ImportedScene, nodes: list[Node], joints: list[int], model_na
         name = model_name or "root"
         skel = Skeleton(
             [name],
-            [-1],
+            np.array([-1]),
             np.zeros((1, 3)),
-            [[0, 0, 0, 1.0]],
+            np.array([[0, 0, 0, 1.0]]),
             np.ones((1, 3)),
             np.eye(4)[None],
             ["fixed"],

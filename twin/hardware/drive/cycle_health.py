@@ -32,6 +32,7 @@ class CycleHealth:
         """Seconds from the first to the last cycle every servo answered."""
         if self._good_first is None:
             return 0.0
+        assert self._good_last is not None, "judge sets both ends together"
         return self._good_last - self._good_first
 
     def judge(self, res, bus: ServoBus) -> Fault | None:

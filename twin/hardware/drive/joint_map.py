@@ -68,6 +68,7 @@ class JointMap:
         # normalising), and r is linear in q: r_xyz · a = q · U and r_w = q · W.
         # A slide is a · conj(rest)(t − t_rest) = t · B − c with B = rest(a).
         rest_q = skeleton.rest_rotations[self.index]
+        assert skeleton.joint_axes is not None, "Skeleton.__post_init__ fills in the axes"
         axes = skeleton.joint_axes[self.index]
         axes = axes / np.linalg.norm(axes, axis=-1, keepdims=True)
         eye = np.eye(4)

@@ -38,6 +38,7 @@ class Source:
     expires: bool = True  # subject to the watchdog
 
     def time_at(self, t: float) -> float:
+        assert self.clip is not None, "only a clip source has a clip time"
         head = self.playhead + (t - self.wall) * self.speed if self.playing else self.playhead
         return clip_time(head, self.clip.duration, self.loop)
 
@@ -92,6 +93,8 @@ class Playback:
                 at = src.time_at(t_send)
                 target = targets.ticks(at)
             else:
+                assert self.joint_map is not None, "a source plays only once a rig is bound"
+                assert src.pose is not None, "a source without a clip carries a pose"
                 target = self.joint_map.target_ticks(src.pose)
         except (TwinError, RuntimeError, ValueError, IndexError, KeyError):
             return self.limiter.hold(dt), None, True  # the clip was being edited: hold
@@ -107,6 +110,7 @@ class Playback:
         return min(max(now - self.last_send, 1e-4), MAX_ASAP_DT)
 
     def _clip_targets(self, clip: Clip) -> PoseTargets | JointValueTargets:
+        assert self._drive_skeleton is not None and self.joint_map is not None, "bind first"
         return clip_targets(
             clip, self._drive_skeleton, self.joint_map, self.targets, self.joint_value_clips
         )

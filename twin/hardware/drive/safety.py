@@ -80,7 +80,7 @@ class GoalLimiter:
         self._x = np.clip(present, self.lo, self.hi).tolist()
         self._v = [0.0] * len(self._joints)
         self._goal = [round(x) for x in self._x]
-        return self.goal
+        return np.array(self._goal, dtype=np.int64)
 
     def step(self, target_ticks, dt: float) -> np.ndarray:
         """The goal (J,) int64 ticks for this cycle, moving toward target_ticks (J,)."""
@@ -130,7 +130,8 @@ class GoalLimiter:
         if self._x is None:
             raise RuntimeError("GoalLimiter.hold before reset(present positions)")
         if not any(self._v):
-            return self.goal
+            assert self._goal is not None, "reset sets the goal with the position"
+            return np.array(self._goal, dtype=np.int64)
         return self.step(self._x, dt)
 
     def max_step_ticks(self, dt: float) -> np.ndarray:

@@ -72,8 +72,10 @@ class JointValueTargets:
         a = joint_map.arrays
         zero = a.zero.tolist()
         per_unit = (a.ticks_per_rad * joint_map.ratio).tolist()  # ticks per rad or metre
+        assert skeleton.joint_axes is not None, "Skeleton.__post_init__ fills in the axes"
         axis_length = np.linalg.norm(skeleton.joint_axes[joint_map.index], axis=-1)
-        lines = []  # per servo: (key times, key ticks, step) or None (at rest)
+        # per servo: (key times, key ticks, step) or None (at rest)
+        lines: list[tuple[list[float], list[float], bool] | None] = []
         for j, name in enumerate(joint_map.names):
             track = clip.tracks.get(name)
             revolute = joint_map.types[j] == "revolute"
@@ -85,6 +87,7 @@ class JointValueTargets:
                 lines.append(None)
                 continue
             values = track.values
+            assert values is not None, "a track without values was skipped above"
             mode = track.interpolation or clip.interpolation
             steps = np.abs(np.diff(values))
             if revolute and (

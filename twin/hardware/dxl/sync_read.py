@@ -74,7 +74,7 @@ class SyncRead:
         """Every servo answered with its data."""
         return self.answered == len(self.ids) and not self.errors
 
-    def _answer(self, k: int, sid: int, error: int, data: bytes) -> None:
+    def _answer(self, k: int, sid: int, error: int, data: bytes | bytearray) -> None:
         if self.ok[k] or sid in self.errors:
             return
         self.answered += 1

@@ -106,7 +106,7 @@ class HostLink:
         """The result of the request, or its exception raised here; where names the arm
         in the messages of a host that does not answer or has ended."""
         done = threading.Event()
-        slot = [done, None]
+        slot: list = [done, None]  # the event, then the Reply the receiver puts there
         with self._lock:
             rid = self._next_id
             self._next_id += 1

@@ -72,9 +72,9 @@ class ArmHostClient(HostStatusView):
         # the local side of the joint map and the limiter's numbers (no bus traffic)
         self._local = DriveController(config, self.bus, self.rate_hz, skeleton, clock)
         self.on_cycle: Callable[[CycleRecord], None] | None = None
-        self._proc = None
-        self._conn = None
-        self._sock = None
+        self._proc: subprocess.Popen[bytes] | None = None
+        self._conn: Connection | None = None
+        self._sock: socket.socket | None = None
         self._shm: shared_memory.SharedMemory | None = None
         self._block: StatusBlock | None = None
         self._link: HostLink | None = None
@@ -143,14 +143,17 @@ class ArmHostClient(HostStatusView):
     def _request(self, cmd: Cmd, payload=None, timeout: float = 30.0):
         if not self.running:
             raise HardwareError(f"{self.bus.where()}: the arm host is not running")
+        assert self._link is not None, "a running host's link is set at its start"
         return self._link.request(cmd, payload, timeout, self.bus.where())
 
     def _post(self, msg) -> None:
         if self.running:
+            assert self._link is not None, "a running host's link is set at its start"
             self._link.post(msg)
 
     def _kill(self) -> None:
         if self.running:
+            assert self._proc is not None, "running means the process is there"
             self._proc.terminate()
             self._proc.wait(5)
         self._cleanup()
@@ -197,6 +200,7 @@ class ArmHostClient(HostStatusView):
         """on_exit in the host, then the host ends. Returns the ids that did not confirm
         on_exit (also kept as exit_unconfirmed), or None when nothing was streaming."""
         if self.running:
+            assert self._proc is not None, "running means the process is there"
             try:
                 self.exit_unconfirmed, self.exit_action = self._request(Cmd.STOP, timeout=10.0)
             except HardwareError:
@@ -243,12 +247,14 @@ class ArmHostClient(HostStatusView):
     def play(self, clip: Clip, playhead: float = 0.0, speed: float = 1.0, loop: str = "repeat"):
         """Drive a clip by clock time (no watchdog); a clip the rig cannot play raises."""
         self._local.play(clip, playhead, speed, loop)  # refuses other joints here
+        assert self._local.source is not None, "play just set the source"
         self._request(Cmd.PLAY, self._play_msg(self._local.source))
 
     def set_pose(self, pose: Pose) -> None:
         self._post(PoseTarget.of(self.clock(), pose))
 
     def _play_msg(self, src: Source) -> Play:
+        assert src.clip is not None, "a Play message is for a clip source"
         key = (id(src.clip), src.clip.version)
         clip = None if key == self._sent_clip else src.clip
         self._sent_clip = key
@@ -264,6 +270,7 @@ class ArmHostClient(HostStatusView):
             if source.clip is not None:
                 self._post(self._play_msg(source))
             else:
+                assert source.pose is not None, "a source without a clip carries a pose"
                 self._post(PoseTarget.of(source.wall, source.pose))
         self.poll()
 
@@ -308,13 +315,6 @@ class ArmHostClient(HostStatusView):
     @property
     def limiter(self):
         return self._local.limiter
-
-    @property
-    def measured_ticks(self) -> np.ndarray | None:
-        status = self._read_status()
-        if status is None or not status[0][StatusBlock.MEASURED]:
-            return None
-        return status[1][1].astype(np.int64)
 
     @property
     def measured_values(self) -> np.ndarray | None:

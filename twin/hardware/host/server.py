@@ -21,7 +21,7 @@ from multiprocessing import resource_tracker, shared_memory
 from multiprocessing.connection import Connection
 
 from twin.animation.clip import Clip
-from twin.animation.skeleton import Pose
+from twin.animation.skeleton import Pose, Skeleton
 from twin.errors import HardwareError
 from twin.exit_guard import exit_guard
 from twin.hardware.drive.playback import Source
@@ -35,7 +35,8 @@ from twin.hardware.realtime import check_realtime
 def host_main(conn, spec: HostSpec) -> None:
     """Entry of the arm host process."""
     shm = shared_memory.SharedMemory(name=spec.shm_name)
-    resource_tracker.unregister(shm._name, "shared_memory")  # the parent's to unlink
+    # _name (the name as registered, with its slash) is private: typeshed does not list it
+    resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
     try:
         scheduling = check_realtime(spec.realtime)  # for the bus thread
     except HardwareError as exc:  # bus.realtime = on, refused
@@ -84,14 +85,18 @@ def host_main(conn, spec: HostSpec) -> None:
     def execute(req: Request):
         cmd, p = req.cmd, req.payload
         if cmd is Cmd.START:
+            assert isinstance(p, str), "the client starts with a mode name"
             hw.start(p)
         elif cmd is Cmd.MODE:
+            assert isinstance(p, str), "the client sends a mode name"
             hw.set_mode(p)
         elif cmd is Cmd.RECOVER:
             hw.recover()
         elif cmd is Cmd.BIND:
+            assert isinstance(p, Skeleton), "the client binds a skeleton"
             hw.bind(p)
         elif cmd is Cmd.PLAY:
+            assert isinstance(p, Play), "the client plays a Play message"
             clip = _clip_for(clips, p)
             hw.play(clip, p.playhead, p.speed, p.loop)
         elif cmd is Cmd.STOP:

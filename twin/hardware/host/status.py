@@ -222,3 +222,10 @@ class HostStatusView:
     @property
     def tracking_error_deg(self) -> np.ndarray:
         return self._now_row(3).copy()
+
+    @property
+    def measured_ticks(self) -> np.ndarray | None:
+        status = self._read_status()
+        if status is None or not status[0][StatusBlock.MEASURED]:
+            return None
+        return status[1][1].astype(np.int64)

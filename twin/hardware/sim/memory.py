@@ -254,6 +254,7 @@ class ControlTableMemory:
 
     def restore_backup(self) -> None:
         """The backed-up values of the writable RAM items (not torque, not the goals)."""
+        assert self.backup is not None, "the servo restores only once a backup is saved"
         for f in self.spec.items:
             if f.eeprom or not f.writable or f.address in (A_TORQUE_ENABLE, *GOALS):
                 continue

@@ -135,7 +135,7 @@ class Profile:
     def shift(self, delta: float) -> None:
         """Move every planned time by ``delta`` seconds (the servo changed clocks)."""
         self.end += delta
-        self.plan = [(t0 + delta, *rest) for t0, *rest in self.plan]
+        self.plan = [(t0 + delta, dur, x0, v0, a) for t0, dur, x0, v0, a in self.plan]
 
     def replan(self, now: float, x: float, v: float) -> None:
         """A new goal (or mode, or torque): the profile starts from the trajectory's state

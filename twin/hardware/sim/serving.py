@@ -120,7 +120,9 @@ class ServingLoop:
             if self.true_timing:
                 self.wire_free = t
             if self.virtual and not self.driven:
-                self.bus.clock.advance_to(max(t, self.queue[-1][0] if self.queue else t))
+                clock = self.bus.clock
+                assert isinstance(clock, VirtualClock), "self.virtual says it is one"
+                clock.advance_to(max(t, self.queue[-1][0] if self.queue else t))
 
     def wire_state(self) -> tuple[int, int, float | None]:
         """(bytes read from the host, bytes sent to it, due time of the next queued reply)."""
