@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.kit import ROOT
+
 DOCS = ROOT / "docs"
 PAGES = ["README.md", "scene-graph.md", "skinning.md", "interpolation.md", "ecs.md", "house.md"]
 SMALL = (160, 120)

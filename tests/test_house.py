@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "twin"
+from tests.kit import PACKAGE
+
 MAX_MODULE_LINES = 500
 MAX_CLASS_LINES = 300
 

@@ -1,11 +1,9 @@
 """The data a wheel install needs is declared in pyproject's data-files."""
 
 import tomllib
-from pathlib import Path
 
+from tests.kit import ROOT
 from twin.paths import data_path, data_root
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_checkout_data_is_found_beside_the_package():

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.kit import ROOT
+
 README = ROOT / "README.md"
 
 SMALL = ["--size", "160x120"]

@@ -5,7 +5,7 @@
     python tools/make_arm.py --out DIR  # write somewhere else
     python tools/make_arm.py --check    # exit 1 if models/ differs from a fresh build
 
-Running it again writes byte-identical files (tests/test_assets_model.py checks).
+Running it again writes byte-identical files (tests/assets/test_arm.py checks).
 
 Kinematics: ROBOTIS's ROS 2 description, the one source of this model and of
 config/openmanipulator_x.toml (open_manipulator_description/urdf/open_manipulator_x/

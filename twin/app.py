@@ -23,10 +23,11 @@ import numpy as np
 from twin.animation import AnimationPlayer
 from twin.ecs import World
 from twin.hardware.drive.exit_policy import ExitOutcome, end_hardware
+from twin.hardware.handle import ArmHandle
 from twin.render.camera import clip_planes, frame_camera
 from twin.render.components import Stage
 from twin.render.gui.arm_controls import ArmControls
-from twin.scene import AnimationSystem, Camera, CameraSystem, Light, TransformSystem
+from twin.scene import AnimationSystem, Camera, CameraSystem, Light, LightKind, TransformSystem
 from twin.scene.scene import Scene
 
 if TYPE_CHECKING:  # twin.assets stays imported inside the functions that use it, as before
@@ -82,9 +83,10 @@ def build_scene(
         lo, hi = add_fleet(world, model, rig, arms, lo, hi)
     cam_e = world.create_entity("camera")
     cam = world.add(cam_e, Camera())
-    world.add(world.create_entity("ambient light"), Light(kind="ambient", intensity=0.25))
+    world.add(world.create_entity("ambient light"), Light(kind=LightKind.AMBIENT, intensity=0.25))
     world.add(
-        world.create_entity("point light"), Light(kind="point", position=light_position(lo, hi))
+        world.create_entity("point light"),
+        Light(kind=LightKind.POINT, position=light_position(lo, hi)),
     )
     world.add(world.create_entity("stage"), stage_for(lo, hi))
     world.update(0.0)
@@ -335,33 +337,59 @@ def attach_hardware(
     rig shows the pose read back from the servos. Returns the started system; if
     starting fails (or Ctrl-C), the servos are stopped (and report_stop, if given, is
     handed how) before the error goes on."""
-    from twin.assets import spawn_model
-    from twin.hardware.ghost import MeasuredPoseSystem
     from twin.hardware.host import make_hardware
-    from twin.render.components import Ghost
 
-    world = scene.world
     # the bus loop runs in an arm host process: the renderer in this one cannot stall it
     hw = make_hardware(
         config, scene.model.skeleton, port=device, baudrate=baud, rate_hz=rate_hz, rig=scene.rig
     )
     if on_cycle is not None:
         hw.on_cycle = on_cycle
-    world.add_system(hw)
-    if mode == "drive" and ghost:
-        ghost_rig = spawn_model(world, scene.model, name="measured arm")
-        world.add(ghost_rig, Ghost())
-        world.add_system(MeasuredPoseSystem(hw, ghost_rig))
-    try:
-        hw.start()
-        world.update(0.0)
-        hw.set_mode(mode)
-    except BaseException as exc:
+
+    def stopped(exc: BaseException) -> None:
         outcome = stop_hardware(hw, exc)
         if report_stop is not None:
             report_stop(outcome)
+
+    ghost_model = scene.model if mode == "drive" and ghost else None
+    return attach_arm(scene.world, scene.rig, hw, mode, ghost_model, on_failure=stopped)
+
+
+def attach_arm(
+    world: World,
+    rig,
+    arm: ArmHandle,
+    mode: str,
+    ghost_model=None,
+    *,
+    on_failure: Callable[[BaseException], object] | None = None,
+) -> ArmHandle:
+    """Wire an arm handle (in-process, arm host or remote) to world: the handle as a system
+    on rig (the entity whose Rig it drives or mirrors; None: the first Rig), with
+    ghost_model a translucent second rig of that model posed from what the arm measures;
+    then start it, pose the rig once and set the mode. If that fails (or Ctrl-C),
+    on_failure(exc) runs (stop the arm as the caller's command ends) before the error goes
+    on. Returns arm."""
+    from twin.assets import spawn_model
+    from twin.hardware.ghost import MeasuredPoseSystem
+    from twin.render.components import Ghost
+
+    if rig is not None:
+        arm.rig = rig
+    world.add_system(arm)
+    if ghost_model is not None:
+        ghost_rig = spawn_model(world, ghost_model, name="measured arm")
+        world.add(ghost_rig, Ghost())
+        world.add_system(MeasuredPoseSystem(arm, ghost_rig))
+    try:
+        arm.start()
+        world.update(0.0)
+        arm.set_mode(mode)
+    except BaseException as exc:
+        if on_failure is not None:
+            on_failure(exc)
         raise
-    return hw
+    return arm
 
 
 def stop_hardware(hw, exc: BaseException | None = None) -> ExitOutcome:
@@ -377,6 +405,7 @@ __all__ = [
     "light_position",
     "stage_for",
     "HardwareHook",
+    "attach_arm",
     "attach_hardware",
     "build_scene",
     "check_clip",

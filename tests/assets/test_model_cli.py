@@ -7,8 +7,8 @@ import subprocess
 import sys
 
 import numpy as np
-from assets_kit import ibm_translate, strip
 
+from tests.assets.kit import ibm_translate, strip
 from twin.assets import ARM_JOINTS, load_model
 from twin.assets.gltf import GltfBuilder
 from twin.cli.main import main

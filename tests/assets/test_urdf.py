@@ -10,15 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.kit import DESCRIPTIONS
 from twin.assets import load_model
 from twin.assets.packages import PackageResolver, parse_package_paths
 from twin.assets.urdf import Z_UP_TO_Y_UP
 from twin.cli.main import main
 from twin.errors import ModelError
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "descriptions"
-SIX_ARM = DATA / "six_arm.urdf"
-TINY_XACRO = DATA / "tiny_arm_description" / "urdf" / "tiny_arm.urdf.xacro"
+SIX_ARM = DESCRIPTIONS / "six_arm.urdf"
+TINY_XACRO = DESCRIPTIONS / "tiny_arm_description" / "urdf" / "tiny_arm.urdf.xacro"
 
 
 def _reference(path: Path, text: str | None = None):
@@ -156,8 +156,8 @@ def test_model_show_lists_the_urdf_joint_tree(capsys):
 
 def _copy_packages(tmp_path: Path) -> Path:
     root = tmp_path / "ws" / "src"
-    shutil.copytree(DATA / "tiny_arm_description", root / "tiny_arm_description")
-    shutil.copytree(DATA / "tiny_arm_meshes", root / "tiny_arm_meshes")
+    shutil.copytree(DESCRIPTIONS / "tiny_arm_description", root / "tiny_arm_description")
+    shutil.copytree(DESCRIPTIONS / "tiny_arm_meshes", root / "tiny_arm_meshes")
     return root
 
 
@@ -192,7 +192,7 @@ def test_package_path_flag_is_checked(tmp_path):
 
 
 def test_file_and_relative_uris(tmp_path):
-    stl = DATA / "tiny_arm_description" / "meshes" / "base.stl"
+    stl = DESCRIPTIONS / "tiny_arm_description" / "meshes" / "base.stl"
     r = PackageResolver(tmp_path / "robot.urdf")
     assert r.resolve(f"file://{stl}") == stl
     shutil.copy(stl, tmp_path / "b.stl")
@@ -285,8 +285,8 @@ def test_missing_mesh_names_the_uri_and_where_it_looked(tmp_path):
 
 
 def test_broken_xacro_expression_names_the_file(tmp_path):
-    shutil.copytree(DATA / "tiny_arm_description", tmp_path / "tiny_arm_description")
-    shutil.copytree(DATA / "tiny_arm_meshes", tmp_path / "tiny_arm_meshes")
+    shutil.copytree(DESCRIPTIONS / "tiny_arm_description", tmp_path / "tiny_arm_description")
+    shutil.copytree(DESCRIPTIONS / "tiny_arm_meshes", tmp_path / "tiny_arm_meshes")
     parts = tmp_path / "tiny_arm_description" / "urdf" / "parts.xacro"
     parts.write_text(
         parts.read_text().replace('velocity="${max_speed}"', 'velocity="${max_sped * 2}"')

@@ -4,8 +4,8 @@ for another bus, takes precedence)."""
 from __future__ import annotations
 
 import pytest
-from hwkit import IDS
 
+from tests.hardware.kit import IDS
 from twin.hardware.sim import SimBusServer, make_bus
 
 

@@ -8,12 +8,12 @@ import shutil
 import subprocess
 import sys
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
-from hwkit import wait_until
 
+from tests.hardware.kit import wait_until
+from tests.kit import CONFIG, DESCRIPTIONS
 from twin.animation.clipfile import load_clip
 from twin.assets import load_model
 from twin.cli.main import main
@@ -22,9 +22,8 @@ from twin.hardware.config import load_config
 from twin.hardware.config_init import joint_map_text, parse_ids, write_joint_map
 from twin.hardware.drive.joint_map import JointMap
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "descriptions"
-SIX_ARM = DATA / "six_arm.urdf"
-REACH = DATA / "six_arm_reach.json"
+SIX_ARM = DESCRIPTIONS / "six_arm.urdf"
+REACH = DESCRIPTIONS / "six_arm_reach.json"
 IDS = [11, 12, 13, 14, 15]
 
 
@@ -101,7 +100,7 @@ def test_config_init_errors_name_the_joint(arm_dir):
 
 
 def test_a_config_naming_a_missing_model_is_refused(tmp_path):
-    text = (DATA.parent.parent.parent / "config" / "openmanipulator_x.toml").read_text()
+    text = (CONFIG / "openmanipulator_x.toml").read_text()
     path = tmp_path / "arm.toml"
     path.write_text('model = "nowhere.urdf"\n' + text)
     with pytest.raises(ConfigError, match=r"arm.toml: model: no such model file .*nowhere.urdf"):
@@ -177,8 +176,10 @@ def test_the_config_keeps_package_paths_so_it_alone_finds_the_model(tmp_path):
 
     from twin.cli.args import load_model_for
 
-    shutil.copytree(DATA / "tiny_arm_description", tmp_path / "src" / "tiny_arm_description")
-    shutil.copytree(DATA / "tiny_arm_meshes", tmp_path / "elsewhere" / "tiny_arm_meshes")
+    shutil.copytree(
+        DESCRIPTIONS / "tiny_arm_description", tmp_path / "src" / "tiny_arm_description"
+    )
+    shutil.copytree(DESCRIPTIONS / "tiny_arm_meshes", tmp_path / "elsewhere" / "tiny_arm_meshes")
     entry = tmp_path / "src" / "tiny_arm_description" / "urdf" / "tiny_arm.urdf.xacro"
     packages = {"tiny_arm_meshes": tmp_path / "elsewhere" / "tiny_arm_meshes"}
     model = load_model(entry, package_paths=packages)

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from render_helpers import tube_mesh, tube_skeleton
 
+from tests.render.kit import tube_mesh, tube_skeleton
 from twin.assets.model import Material
 from twin.errors import RenderError
 

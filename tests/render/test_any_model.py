@@ -11,12 +11,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import character_kit as kit
 import numpy as np
 import pytest
-from gltf_eval import Gltf, match_error
 from PIL import Image
 
+from tests.kit import SHARED_MODELS
+from tests.render import character_kit as kit
+from tests.render.gltf_eval import Gltf, match_error
 from twin.animation import AnimationPlayer
 from twin.app import build_scene
 from twin.cli.main import main
@@ -25,7 +26,7 @@ from twin.render.headless import HeadlessRenderer
 from twin.render.renderer import lbs_reference
 from twin.scene import AnimationSystem, Rig, TransformSystem
 
-SHARED = Path(__file__).resolve().parents[2] / ".." / "shared" / "models"
+SHARED = SHARED_MODELS
 SHARED_FILES = sorted(p.name for p in SHARED.glob("*") if p.suffix.lower() != ".md")
 needs_shared = pytest.mark.skipif(
     not SHARED_FILES, reason=f"third-party models not present ({SHARED.resolve()})"

@@ -8,14 +8,13 @@ import shutil
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
+from tests.kit import ROOT
 from twin.hardware.sim import SimBusServer, make_bus
 
 IDS = [11, 12, 13, 14, 15]
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _torque(sim):

@@ -11,15 +11,37 @@ Sampling lives in twin.animation.sampler (ClipSampler, sampler_for)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
 
-from twin.animation.skeleton import Pose, Skeleton
+from twin.animation.skeleton import JointType, Pose, Skeleton
 from twin.errors import TwinError
 from twin.math import quat_normalize, slerp
 
-INTERPOLATIONS = ("slerp", "lerp", "step")
+
+class Interpolation(StrEnum):
+    """How a track's values run between keyframes."""
+
+    SLERP = "slerp"
+    LERP = "lerp"
+    STEP = "step"
+
+
+class ValueKind(StrEnum):
+    """What a track's joint values are: an angle (revolute) or a position (prismatic)."""
+
+    ANGLE = "angle"
+    POSITION = "position"
+
+    @classmethod
+    def of(cls, joint_type: str) -> ValueKind:
+        """The kind of value a joint of joint_type takes."""
+        return cls.POSITION if joint_type == JointType.PRISMATIC else cls.ANGLE
+
+
+INTERPOLATIONS = tuple(i.value for i in Interpolation)
 CHANNELS = ("translations", "rotations", "scales")
 CHANNEL_WIDTH = {"translations": 3, "rotations": 4, "scales": 3}
 
@@ -36,7 +58,7 @@ class Track:
     scales: np.ndarray | None = None
     interpolation: str | None = None
     values: np.ndarray | None = None
-    value_kind: str | None = None  # "angle" or "position", with values
+    value_kind: str | None = None  # a ValueKind, with values
 
     def __post_init__(self) -> None:
         self.times = np.asarray(self.times, dtype=float).reshape(-1)
@@ -61,8 +83,9 @@ class Track:
             self.values = np.asarray(self.values, dtype=float).reshape(k)
             if not np.all(np.isfinite(self.values)):
                 raise ClipError("joint values contain NaN or infinite values")
-            if self.value_kind not in ("angle", "position"):
+            if self.value_kind not in tuple(ValueKind):
                 raise ClipError("joint values need value_kind 'angle' or 'position'")
+            self.value_kind = ValueKind(self.value_kind)
             if self.rotations is not None or self.translations is not None:
                 raise ClipError("a track has joint values or rotations/translations, not both")
         if all(getattr(self, c) is None for c in CHANNELS + ("values",)):
@@ -71,6 +94,8 @@ class Track:
             raise ClipError(
                 f"unknown interpolation {self.interpolation!r}; use one of {INTERPOLATIONS}"
             )
+        if self.interpolation is not None:
+            self.interpolation = Interpolation(self.interpolation)
 
     def channels(self) -> list[str]:
         return [c for c in CHANNELS + ("values",) if getattr(self, c) is not None]
@@ -84,7 +109,7 @@ class Track:
             return self
         j = skeleton.index(joint)
         kind = skeleton.joint_types[j]
-        want = "revolute" if self.value_kind == "angle" else "prismatic"
+        want = JointType.REVOLUTE if self.value_kind == ValueKind.ANGLE else JointType.PRISMATIC
         if kind != want:
             raise ClipError(
                 f"track {joint!r} gives {self.value_kind} values but the model's joint is {kind}"
@@ -92,7 +117,7 @@ class Track:
         values = np.zeros((len(self.times), skeleton.joint_count))
         values[:, j] = self.values
         pose = skeleton.pose_from_values(values)
-        if kind == "revolute":
+        if kind == JointType.REVOLUTE:
             return Track(
                 self.times,
                 rotations=pose.rotations[:, j],
@@ -111,7 +136,7 @@ class Track:
 class Clip:
     name: str
     tracks: dict[str, Track]
-    interpolation: str = "slerp"
+    interpolation: str = Interpolation.SLERP
     version: int = field(default=0, compare=False)
 
     def __post_init__(self) -> None:
@@ -119,6 +144,7 @@ class Clip:
             raise ClipError(
                 f"unknown interpolation {self.interpolation!r}; use one of {INTERPOLATIONS}"
             )
+        self.interpolation = Interpolation(self.interpolation)
 
     @property
     def duration(self) -> float:
@@ -138,7 +164,7 @@ class Clip:
 
     # Editing: a keyframe is a time across all tracks (the GUI's and recorder's view).
 
-    def set_key(self, joint: str, time: float, value_kind: str = "angle", **values) -> None:
+    def set_key(self, joint: str, time: float, value_kind: str = ValueKind.ANGLE, **values) -> None:
         """Add or replace one joint's key at time.
 
         values: translation, rotation, scale, or value (a joint value; value_kind

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from twin.animation.clip import INTERPOLATIONS, Clip, ClipError, Track
+from twin.animation.clip import INTERPOLATIONS, Clip, ClipError, Interpolation, Track, ValueKind
 from twin.errors import ConfigFileError
 from twin.fileio import atomic_write_text
 from twin.paths import data_path
@@ -93,7 +93,7 @@ def clip_from_dict(doc, path="<clip>") -> Clip:
     if units.get("length", "m") != "m":
         fail("units.length", "must be 'm'")
     to_rad = math.pi / 180.0 if angle_unit == "deg" else 1.0
-    interpolation = doc.get("interpolation", "slerp")
+    interpolation = doc.get("interpolation", Interpolation.SLERP)
     if interpolation not in INTERPOLATIONS:
         fail("interpolation", f"must be one of {', '.join(INTERPOLATIONS)}, got {interpolation!r}")
     tracks_doc = doc.get("tracks")
@@ -121,10 +121,10 @@ def clip_from_dict(doc, path="<clip>") -> Clip:
             fail(key, "give 'angle' (revolute) or 'position' (prismatic), not both")
         if "angle" in td:
             arrays["values"] = _numbers(td["angle"], f"{key}.angle", fail, shape=(k,)) * to_rad
-            arrays["value_kind"] = "angle"
+            arrays["value_kind"] = ValueKind.ANGLE
         if "position" in td:
             arrays["values"] = _numbers(td["position"], f"{key}.position", fail, shape=(k,))
-            arrays["value_kind"] = "position"
+            arrays["value_kind"] = ValueKind.POSITION
         for name, width in (("rotation", 4), ("translation", 3), ("scale", 3)):
             if name in td:
                 arrays[f"{name}s"] = _numbers(td[name], f"{key}.{name}", fail, shape=(k, width))
@@ -140,7 +140,7 @@ def clip_from_dict(doc, path="<clip>") -> Clip:
     name = doc.get("name", Path(str(path)).stem)
     if not isinstance(name, str):
         fail("name", "must be a string")
-    return Clip(name, tracks, interpolation)
+    return Clip(name, tracks, Interpolation(interpolation))
 
 
 def _numbers(value, key, fail, ndim=None, shape=None) -> np.ndarray:
@@ -170,7 +170,7 @@ def clip_to_dict(clip: Clip) -> dict:
     for joint, t in clip.tracks.items():
         td: dict = {"times": nums(t.times)}
         if t.values is not None:
-            if t.value_kind == "angle":
+            if t.value_kind == ValueKind.ANGLE:
                 td["angle"] = nums(t.values, 180.0 / math.pi)
             else:
                 td["position"] = nums(t.values)
@@ -181,14 +181,14 @@ def clip_to_dict(clip: Clip) -> dict:
         if t.scales is not None:
             td["scale"] = rows(t.scales)
         if t.interpolation:
-            td["interpolation"] = t.interpolation
+            td["interpolation"] = str(t.interpolation)
         tracks[joint] = td
     return {
         "format": FORMAT,
         "version": VERSION,
         "name": clip.name,
         "units": dict(UNITS),
-        "interpolation": clip.interpolation,
+        "interpolation": str(clip.interpolation),
         "tracks": tracks,
     }
 

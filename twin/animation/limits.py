@@ -10,14 +10,14 @@ import math
 
 import numpy as np
 
-from twin.animation.clip import Clip
+from twin.animation.clip import Clip, ValueKind
+from twin.animation.units import format_value
 
 TOLERANCE = 1e-6  # rad or m: a key written at the limit with rounding is at the limit
 
 
 def _fmt(value: float, kind: str | None) -> str:
-    value = float(value)
-    return f"{value * 1000:g} mm" if kind == "position" else f"{math.degrees(value):.4g}°"
+    return format_value(float(value), kind, ".4g", length_spec="g")
 
 
 def clip_outside_limits(clip: Clip, limits: dict[str, tuple[float, float]]) -> list[str]:
@@ -34,14 +34,14 @@ def clip_outside_limits(clip: Clip, limits: dict[str, tuple[float, float]]) -> l
             continue
         k = int(np.argmax(over))
         kind = track.value_kind
-        field = "angle" if kind == "angle" else "position"
+        field = ValueKind.ANGLE if kind == ValueKind.ANGLE else ValueKind.POSITION
         line = (
             f"tracks.{joint}.{field}: {_fmt(v[k], kind)} at {track.times[k]:g} s is outside "
             f"the joint's limits {_fmt(lo, kind)}..{_fmt(hi, kind)}"
         )
-        if kind == "angle" and np.abs(v).max() > 2 * math.pi:
+        if kind == ValueKind.ANGLE and np.abs(v).max() > 2 * math.pi:
             line += ' (more than a turn: degrees in a clip whose units.angle says "rad"?)'
-        elif kind == "position" and np.abs(v).max() > 1.0:
+        elif kind == ValueKind.POSITION and np.abs(v).max() > 1.0:
             line += " (more than a metre: millimetres where the clip needs metres?)"
         problems.append(line)
     return problems

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.animation.clip import Track
-from twin.animation.skeleton import Skeleton
+from twin.animation.clip import Interpolation, Track
+from twin.animation.skeleton import JointType, Skeleton
 
 
 def mimic_tracks(
@@ -31,7 +31,7 @@ def mimic_tracks(
         kind_d, kind_s = sk.joint_types[dst], sk.joint_types[src]
         dst_name, src_name = sk.joint_names[dst], sk.joint_names[src]
         old = resolved.get(dst_name)
-        movable = ("revolute", "prismatic")
+        movable = (JointType.REVOLUTE, JointType.PRISMATIC)
         if (
             kind_d not in movable
             or kind_s not in movable
@@ -43,7 +43,7 @@ def mimic_tracks(
             continue
         offset = float(sk.mimic_offset.get(dst, 0.0))
         track = resolved.get(src_name)
-        channel_s = "rotations" if kind_s == "revolute" else "translations"
+        channel_s = "rotations" if kind_s == JointType.REVOLUTE else "translations"
         if track is None or getattr(track, channel_s) is None:
             if offset:
                 runtime = True  # the mimic sits at its offset from a resting source
@@ -55,30 +55,32 @@ def mimic_tracks(
         key_pose = sk.rest_pose(k)
         setattr(key_pose, channel_s, getattr(track, channel_s)[:, None].repeat(sk.joint_count, 1))
         values = sk._values_at(key_pose, np.array([src]))[:, 0]
-        exact = mode == "step"
-        if kind_s == "revolute" and mode != "step":
+        exact = mode == Interpolation.STEP
+        if kind_s == JointType.REVOLUTE and mode != Interpolation.STEP:
             rebuilt = sk.rest_pose(k)
             sk._set_values_at(rebuilt, np.array([src]), values[:, None])
             q0, q1 = rebuilt.rotations[:, src], track.rotations
             twist_only = np.allclose(np.abs(np.sum(q0 * q1, axis=-1)), 1.0, atol=1e-12)
             steps = np.abs(np.diff(values))
             under_half_turn = bool(np.all(steps < np.pi - 1e-6))
-            slerp_ok = mode == "slerp" and under_half_turn
-            if kind_d == "revolute":
+            slerp_ok = mode == Interpolation.SLERP and under_half_turn
+            if kind_d == JointType.REVOLUTE:
                 slerp_ok = slerp_ok and bool(np.all(abs(mul) * steps < np.pi - 1e-6))
-            mirrored = mode == "lerp" and kind_d == "revolute" and abs(mul) == 1.0
+            mirrored = (
+                mode == Interpolation.LERP and kind_d == JointType.REVOLUTE and abs(mul) == 1.0
+            )
             exact = twist_only and (slerp_ok or mirrored)
-        elif kind_s == "prismatic" and mode != "step":
+        elif kind_s == JointType.PRISMATIC and mode != Interpolation.STEP:
             steps = np.abs(np.diff(values)) * abs(mul)
-            exact = kind_d == "prismatic" or (
-                mode == "slerp" and bool(np.all(steps < np.pi - 1e-6))
+            exact = kind_d == JointType.PRISMATIC or (
+                mode == Interpolation.SLERP and bool(np.all(steps < np.pi - 1e-6))
             )
         if not exact:
             runtime = True
             continue
         derived = sk.rest_pose(k)
         sk._set_values_at(derived, np.array([dst]), (values * mul + offset)[:, None])
-        channel_d = "rotations" if kind_d == "revolute" else "translations"
+        channel_d = "rotations" if kind_d == JointType.REVOLUTE else "translations"
         out[dst_name] = Track(
             track.times, interpolation=mode, **{channel_d: getattr(derived, channel_d)[:, dst]}
         )

@@ -6,16 +6,28 @@ animation runs at the same speed whatever the frame rate."""
 
 from __future__ import annotations
 
+from enum import StrEnum
+
 import numpy as np
 
 from twin.animation.clip import Clip, ClipError
 from twin.animation.sampler import ClipSampler, sampler_for
 from twin.animation.skeleton import Pose, Skeleton
 
-LOOP_MODES = ("once", "repeat", "pingpong")
+
+class LoopMode(StrEnum):
+    """What a playhead does at the clip's end: stop, wrap around, or turn back."""
+
+    ONCE = "once"
+    REPEAT = "repeat"
+    PINGPONG = "pingpong"
+
+
+LOOP_MODES = tuple(m.value for m in LoopMode)
 # a player's state is one row of floats: playhead, speed, playing (1/0), loop (index)
 PLAYHEAD, SPEED, PLAYING, LOOP = range(4)
-_ONCE, _PINGPONG = LOOP_MODES.index("once"), LOOP_MODES.index("pingpong")
+_LOOPS = tuple(LoopMode)
+_ONCE, _PINGPONG = _LOOPS.index(LoopMode.ONCE), _LOOPS.index(LoopMode.PINGPONG)
 
 
 def clip_time(playhead: float, duration: float, loop: str) -> float:
@@ -80,7 +92,7 @@ class AnimationPlayer:
         playhead: float = 0.0,
         speed: float = 1.0,
         playing: bool = True,
-        loop: str = "repeat",
+        loop: str = LoopMode.REPEAT,
     ) -> None:
         self.clip = clip
         self._state = np.zeros(4)
@@ -90,7 +102,7 @@ class AnimationPlayer:
     def __repr__(self) -> str:
         return (
             f"AnimationPlayer(clip={self.clip.name!r}, playhead={self.playhead}, "
-            f"speed={self.speed}, playing={self.playing}, loop={self.loop!r})"
+            f"speed={self.speed}, playing={self.playing}, loop={self.loop.value!r})"
         )
 
     @property
@@ -118,8 +130,8 @@ class AnimationPlayer:
         self._state[PLAYING] = bool(value)
 
     @property
-    def loop(self) -> str:
-        return LOOP_MODES[int(self._state[LOOP])]
+    def loop(self) -> LoopMode:
+        return _LOOPS[int(self._state[LOOP])]
 
     @loop.setter
     def loop(self, value: str) -> None:
@@ -131,7 +143,7 @@ class AnimationPlayer:
         return clip_time(self.playhead, self.clip.duration, self.loop)
 
     def play(self) -> None:
-        if self.loop == "once" and self.playhead >= self.clip.duration:
+        if self.loop == LoopMode.ONCE and self.playhead >= self.clip.duration:
             self.playhead = 0.0
         self.playing = True
 

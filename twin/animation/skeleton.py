@@ -3,13 +3,23 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
 from twin.errors import TwinError
 from twin.math import compose, quat_conj, quat_from_axis_angle, quat_mul, quat_rotate, twist_angle
 
-JOINT_TYPES = ("revolute", "prismatic", "fixed")
+
+class JointType(StrEnum):
+    """How a rig joint moves: about its axis, along it, or not at all."""
+
+    REVOLUTE = "revolute"
+    PRISMATIC = "prismatic"
+    FIXED = "fixed"
+
+
+JOINT_TYPES = tuple(t.value for t in JointType)
 
 
 class SkeletonError(TwinError):
@@ -45,7 +55,7 @@ class Skeleton:
     rest_rotations: np.ndarray
     rest_scales: np.ndarray
     inverse_bind: np.ndarray
-    joint_types: list[str] = field(default_factory=list)
+    joint_types: list[JointType] = field(default_factory=list)
     joint_axes: np.ndarray | None = None
     mimic: dict[int, tuple[int, float]] = field(default_factory=dict)
     #: mimic joint -> offset added after the multiplier (URDF <mimic offset>); default 0
@@ -59,7 +69,7 @@ class Skeleton:
         self.rest_scales = np.asarray(self.rest_scales, float).reshape(n, 3)
         self.inverse_bind = np.asarray(self.inverse_bind, float).reshape(n, 4, 4)
         if not self.joint_types:
-            self.joint_types = ["fixed"] * n
+            self.joint_types = [JointType.FIXED] * n
         if self.joint_axes is None:
             self.joint_axes = np.zeros((n, 3))
         self.joint_axes = np.asarray(self.joint_axes, float).reshape(n, 3)
@@ -75,6 +85,7 @@ class Skeleton:
         for i, kind in enumerate(self.joint_types):
             if kind not in JOINT_TYPES:
                 raise SkeletonError(f"joint {self.joint_names[i]!r} has unknown type {kind!r}")
+        self.joint_types = [JointType(kind) for kind in self.joint_types]
         self._index = {name: i for i, name in enumerate(self.joint_names)}
         # Joints grouped by depth: forward kinematics loops over levels, not joints.
         depth = np.zeros(n, dtype=np.int64)
@@ -85,9 +96,9 @@ class Skeleton:
         # each level's joints and their parents as slices where they are runs (a
         # chain's one joint a level, say): matmul writes straight into the views
         self._fk_steps = [(_as_slice(lv), _as_slice(self.parents[lv])) for lv in self._levels[1:]]
-        self._moving = np.array([t != "fixed" for t in self.joint_types])
-        self._revolute = np.array([t == "revolute" for t in self.joint_types])
-        self._prismatic = np.array([t == "prismatic" for t in self.joint_types])
+        self._moving = np.array([t != JointType.FIXED for t in self.joint_types])
+        self._revolute = np.array([t == JointType.REVOLUTE for t in self.joint_types])
+        self._prismatic = np.array([t == JointType.PRISMATIC for t in self.joint_types])
         mimic_items = sorted(self.mimic.items())
         self._mimic_dst = np.array([d for d, _ in mimic_items], dtype=np.int64)
         self._mimic_src = np.array([s for _, (s, _) in mimic_items], dtype=np.int64)
@@ -239,6 +250,6 @@ def free_joints(skeleton: Skeleton) -> list[str]:
     """Joints posed by a free rotation: every joint of a skeleton that declares no
     joint axis at all (a character's bones, as glTF, FBX and COLLADA rigs come). In a
     skeleton with declared revolute or prismatic joints (an arm), 'fixed' means fixed."""
-    if any(t != "fixed" for t in skeleton.joint_types):
+    if any(t != JointType.FIXED for t in skeleton.joint_types):
         return []
     return list(skeleton.joint_names)

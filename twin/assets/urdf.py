@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.animation.skeleton import Skeleton, SkeletonError
+from twin.animation.skeleton import JointType, Skeleton, SkeletonError
 from twin.assets.model import MAX_INFLUENCES, MAX_JOINTS, Material, Model, SkinnedMesh
 from twin.assets.packages import PackageResolver
 from twin.assets.urdf_visuals import MeshLoader, UrdfVisuals
@@ -49,6 +49,7 @@ from twin.math import DecomposeError, decompose
 Z_UP_TO_Y_UP = np.array(
     [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
 )
+# the URDF joint types a rig takes: continuous becomes revolute without limits
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 URDF_SUFFIXES = (".urdf", ".xacro")
 _DEFAULT_COLOR = np.array([0.75, 0.75, 0.75, 1.0])
@@ -229,10 +230,10 @@ class _Builder:
         parents = np.full(n, -1, np.int64)
         local = np.tile(np.eye(4), (n, 1, 1))
         local[0] = Z_UP_TO_Y_UP
-        types = ["fixed"] * n
+        types = [JointType.FIXED] * n
         axes = np.zeros((n, 3))
         limits: dict[str, tuple[float, float]] = {}
-        extras: dict[str, dict] = {names[0]: {"joint_type": "fixed", "link": root}}
+        extras: dict[str, dict] = {names[0]: {"joint_type": str(JointType.FIXED), "link": root}}
         by_joint: dict[str, int] = {}
         for k, link in enumerate(order[1:], start=1):
             j = parent_joint[link]
@@ -242,16 +243,16 @@ class _Builder:
             if origin.shape != (4, 4) or not np.all(np.isfinite(origin)):
                 self.fail(f"{_joint_el(j)}: <origin> is not finite")
             local[k] = origin
-            kind = "revolute" if j.type == "continuous" else j.type
+            kind = JointType.REVOLUTE if j.type == "continuous" else JointType(j.type)
             types[k] = kind
             ex: dict = {
-                "joint_type": kind,
+                "joint_type": str(kind),
                 "urdf_joint": j.name,
                 "urdf_type": j.type,
                 "link": link,
                 "parent_link": j.parent,
             }
-            if kind != "fixed":
+            if kind != JointType.FIXED:
                 axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), float)
                 norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else 0.0
                 if not (math.isfinite(norm) and norm > 1e-9):
@@ -265,7 +266,7 @@ class _Builder:
                     ex["velocity_limit"] = float(lim.velocity)
                 if lim is not None and lim.effort is not None:
                     ex["effort"] = float(lim.effort)
-                if j.type in ("revolute", "prismatic"):
+                if j.type in (JointType.REVOLUTE, JointType.PRISMATIC):
                     if lim is None or lim.lower is None or lim.upper is None:
                         self.warnings.append(
                             f"{_joint_el(j)}: no <limit lower upper>; treated as unlimited"
@@ -284,13 +285,13 @@ class _Builder:
             j = parent_joint[link]
             if j.mimic is None:
                 continue
-            if types[k] == "fixed":
+            if types[k] == JointType.FIXED:
                 self.warnings.append(f"{_joint_el(j)}: <mimic> on a fixed joint ignored")
                 continue
             src = by_joint.get(j.mimic.joint)
             if src is None:
                 self.fail(f'{_joint_el(j)}: <mimic joint="{j.mimic.joint}">: no such joint')
-            if types[src] == "fixed" or src == k:
+            if types[src] == JointType.FIXED or src == k:
                 self.fail(
                     f'{_joint_el(j)}: <mimic joint="{j.mimic.joint}">: must name '
                     "another moving joint"

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from twin.animation import Clip, ClipSampler, Skeleton, Track
+from twin.animation import Clip, ClipSampler, JointType, Skeleton, Track
 from twin.bench import median_us
 from twin.math import compose, quat_normalize
 
@@ -21,7 +21,7 @@ def chain_skeleton(joints: int) -> Skeleton:
         np.tile([0.0, 0.0, 0.0, 1.0], (joints, 1)),
         np.ones((joints, 3)),
         np.tile(np.eye(4), (joints, 1, 1)),
-        ["revolute"] * joints,
+        [JointType.REVOLUTE] * joints,
         np.tile([0.0, 0.0, 1.0], (joints, 1)),
     )
 

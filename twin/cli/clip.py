@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from twin.animation.clip import ValueKind
 from twin.animation.clipfile import default_clip_path, load_clip
 
 
@@ -30,7 +31,7 @@ def register(sub) -> None:
 
 def _fmt_values(track) -> str:
     if track.values is not None:
-        if track.value_kind == "angle":
+        if track.value_kind == ValueKind.ANGLE:
             return "angle°  " + " ".join(f"{math.degrees(v):7.2f}" for v in track.values)
         return "pos m   " + " ".join(f"{v:7.4f}" for v in track.values)
     parts = []

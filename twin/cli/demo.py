@@ -189,7 +189,7 @@ def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
                 break
             world.update(now - last)
             last = now
-            if hw.state in ("fault", "hardware_error", "estop"):
+            if hw.state.faulted:
                 _status(f"stopped: {hw.fault}")
                 break
             if now >= next_frame:
@@ -236,7 +236,7 @@ def _move_to_start(world, hw, skeleton, clip, timeout: float = 5.0) -> None:
         world.update(now - last)
         last = now
         values = hw.measured_values
-        if hw.state in ("fault", "hardware_error", "estop"):
+        if hw.state.faulted:
             raise TwinError(f"moving to the start pose failed: {hw.fault}")
         if values is not None and np.all(np.abs(values - target) <= tolerance):
             return

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.animation.units import display_unit, to_display
 from twin.cli.streaming import SLOW_RATE
 
 
@@ -107,10 +108,7 @@ def tracking_errors(rec: Recording, commanded: np.ndarray) -> list[JointError]:
     errors = []
     for j, (name, kind) in enumerate(zip(rec.joint_names, rec.joint_kinds, strict=True)):
         col = diff[:, j]
-        if kind == "prismatic":
-            unit, col = "mm", col * 1000.0
-        else:
-            unit, col = "°", np.degrees(col)
+        unit, col = display_unit(kind), to_display(col, kind)
         errors.append(JointError(name, unit, float(col.mean()), float(col.max())))
     return errors
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from twin.errors import TwinError
 from twin.exit_guard import describe, exit_status, is_emergency_stop, note
+from twin.hardware.config import OnExit
 from twin.hardware.drive.exit_policy import ExitKind, ExitOutcome, end_hardware
 
 
@@ -55,7 +56,7 @@ def interrupted(exc: KeyboardInterrupt, config, hw=None, bus=None) -> int:
     if hw is not None:
         if stop_servos(hw, exc) is None:
             note("the servos were not driven: left as they were")
-    elif emergency or config.on_exit == "torque_off":
+    elif emergency or config.on_exit == OnExit.TORQUE_OFF:
         try:
             unconfirmed = bus.torque_off_all()
         except TwinError:

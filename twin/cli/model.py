@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
+from twin.animation.skeleton import JointType
+from twin.animation.units import format_value, to_display
 from twin.assets import default_model_path
 from twin.assets.components import MeshRef
 from twin.assets.model import Material, Model
@@ -72,9 +73,10 @@ def fmt_limits(kind: str, limits) -> str:
     if limits is None:
         return "no limits"
     lo, hi = limits
-    if kind == "revolute":
-        return f"{math.degrees(lo):.1f}°..{math.degrees(hi):.1f}°"
-    return f"{lo * 1e3:.1f}..{hi * 1e3:.1f} mm"
+    if kind == JointType.REVOLUTE:
+        return f"{format_value(lo, kind, '.1f')}..{format_value(hi, kind, '.1f')}"
+    lo, hi = to_display(lo, JointType.PRISMATIC), to_display(hi, JointType.PRISMATIC)
+    return f"{lo:.1f}..{hi:.1f} mm"
 
 
 def _display_path(path: Path) -> str:
@@ -95,7 +97,7 @@ def _joint_columns(model: Model, index: int) -> list[str]:
     assert axes is not None  # Skeleton.__post_init__ fills it
     name = sk.joint_names[index]
     kind = sk.joint_types[index]
-    moving = kind != "fixed"
+    moving = kind != JointType.FIXED
     t = sk.rest_translations[index] * 1e3
     cols = [
         kind,
@@ -191,7 +193,7 @@ def _influences(model: Model, mesh_index: int) -> str:
 
 def model_report(model: Model) -> list[str]:
     sk = model.skeleton
-    moving = sum(t != "fixed" for t in sk.joint_types)
+    moving = sum(t != JointType.FIXED for t in sk.joint_types)
     world = World()
     root = spawn_model(world, model)
     lines = [

@@ -84,17 +84,15 @@ def _recorded_clip_text(args, hw, keys) -> tuple[str, float]:
     """The clip file text of the keyframes captured, and its duration."""
     import json
 
-    from twin.animation.clip import Clip, Track
+    from twin.animation.clip import Clip, Interpolation, Track, ValueKind
     from twin.animation.clipfile import clip_from_dict, dumps_clip
 
     values = np.array(keys)
     times = np.arange(len(keys)) * args.spacing
     tracks = {}
     for k, (name, kind) in enumerate(zip(hw.joint_names, hw.joint_map.types, strict=True)):
-        tracks[name] = Track(
-            times, values=values[:, k], value_kind="position" if kind == "prismatic" else "angle"
-        )
-    text = dumps_clip(Clip(args.name or args.out.stem, tracks, "slerp"))
+        tracks[name] = Track(times, values=values[:, k], value_kind=ValueKind.of(kind))
+    text = dumps_clip(Clip(args.name or args.out.stem, tracks, Interpolation.SLERP))
     clip_from_dict(json.loads(text), args.out)  # never write what could not be read back
     return text, float(times[-1])
 

@@ -39,7 +39,7 @@ def _remote_loop(args, remote, world, status) -> int:
         if world is not None:
             world.update(now - last)
         last = now
-        if remote.state in ("estop", "fault", "hardware_error"):
+        if remote.state.faulted:
             print(f"stopped: the host says {remote.state}: {remote.fault}", file=sys.stderr)
             return 1
         if remote.mode == "drive" and not remote.driving:
@@ -53,7 +53,8 @@ def _remote_loop(args, remote, world, status) -> int:
 
 
 def _values_line(remote: RemoteArm, json_lines: bool = False) -> str:
-    import numpy as np
+    from twin.animation.skeleton import JointType
+    from twin.animation.units import format_value
 
     values = remote.measured_values
     if values is None:
@@ -63,7 +64,8 @@ def _values_line(remote: RemoteArm, json_lines: bool = False) -> str:
                            "positions": [float(v) for v in values]})  # fmt: skip
     return (
         "  ".join(
-            f"{n} {np.degrees(v):+7.2f}°" for n, v in zip(remote.joint_names, values, strict=True)
+            f"{n} {format_value(v, JointType.REVOLUTE, '+7.2f')}"
+            for n, v in zip(remote.joint_names, values, strict=True)
         )
         + f"  ({remote.cycle_hz:.0f} Hz, host {remote.state})"
     )
@@ -117,22 +119,12 @@ class RemoteHook:
         self.mode = mode
 
     def __call__(self, scene: ModelScene) -> RemoteArm:
-        from twin.assets import spawn_model
-        from twin.hardware.ghost import MeasuredPoseSystem
-        from twin.render.components import Ghost
+        from twin.app import attach_arm
 
-        world = scene.world
         remote = open_remote(self.args, "view", scene.model.skeleton, rig=scene.rig)
-        world.add_system(remote)
-        if self.mode == "drive":
-            ghost = spawn_model(world, scene.model, name="measured arm")
-            world.add(ghost, Ghost())
-            world.add_system(MeasuredPoseSystem(remote, ghost))
-            try:
-                remote.claim()
-            except BaseException:
-                remote.stop()
-                raise
+        ghost_model = scene.model if self.mode == "drive" else None
+        attach_arm(scene.world, scene.rig, remote, self.mode, ghost_model,
+                   on_failure=lambda exc: remote.stop())  # fmt: skip
         return remote
 
 

@@ -167,7 +167,7 @@ def register(sub) -> None:
 
 def run_render(args) -> int:
     from twin.app import build_scene
-    from twin.render.components import RenderSettings
+    from twin.render.components import RenderSettings, ShadeMode
     from twin.render.headless import HeadlessRenderer
     from twin.render.video import Progress, check_output, save_png, write_frames
     from twin.scene import Rig
@@ -193,7 +193,7 @@ def run_render(args) -> int:
     apply_camera(args, scene, w / h)
 
     settings = RenderSettings(
-        shade_mode="weights" if args.weights else "material",
+        shade_mode=ShadeMode.WEIGHTS if args.weights else ShadeMode.MATERIAL,
         textures=not args.no_texture,
         wireframe=args.wireframe,
         floor=not args.no_floor,

@@ -138,7 +138,8 @@ def parse_pose(text: str, skeleton):
     rotation from its rest orientation by X, then Y, then Z degrees about its own
     axes (intrinsic XYZ), e.g. "L_elbow=0,0,45,shoulder=30". Entries are separated
     by commas or semicolons; a number after a free joint's first belongs to it."""
-    from twin.animation.skeleton import free_joints
+    from twin.animation.skeleton import JointType, free_joints
+    from twin.animation.units import from_display
     from twin.math import quat_mul
     from twin.math.euler import quat_from_euler_xyz
 
@@ -159,7 +160,7 @@ def parse_pose(text: str, skeleton):
         if name not in names:
             posable = [
                 n for i, n in enumerate(skeleton.joint_names)
-                if skeleton.joint_types[i] != "fixed" or n in free_names
+                if skeleton.joint_types[i] != JointType.FIXED or n in free_names
             ]  # fmt: skip
             close = [n for n in posable if name.lower() in n.lower()][:3]
             hint = f"did you mean {', '.join(close)}? " if close else ""
@@ -186,14 +187,14 @@ def parse_pose(text: str, skeleton):
                 )
             free[j] = quat_from_euler_xyz(np.radians(v))
             continue
-        if kind == "fixed":
+        if kind == JointType.FIXED:
             raise ConfigError(f"--pose: joint {name!r} is fixed")
         if len(v) != 1:
             raise ConfigError(
                 f"--pose: joint {name!r} is {kind}: give one value "
-                f"({'degrees' if kind == 'revolute' else 'millimetres'}), e.g. {name}=30"
+                f"({'degrees' if kind == JointType.REVOLUTE else 'millimetres'}), e.g. {name}=30"
             )
-        values[j] = math.radians(v[0]) if kind == "revolute" else v[0] * 1e-3
+        values[j] = from_display(v[0], kind)
     pose = skeleton.pose_from_values(values)
     for j, q in free.items():
         pose.rotations[j] = quat_mul(skeleton.rest_rotations[j], q)
@@ -244,8 +245,10 @@ def warn_outside_limits(scene, args) -> None:
     """A clip key or --pose value outside the model's joint limits renders as given, with a
     warning naming it (the wrong unit, a typo): the picture would not show the cause."""
     from twin.animation import AnimationPlayer
-    from twin.animation.clip import Clip, Track
+    from twin.animation.clip import Clip, Track, ValueKind
     from twin.animation.limits import clip_outside_limits
+    from twin.animation.skeleton import JointType
+    from twin.animation.units import from_display
     from twin.scene import Rig
 
     limits = getattr(scene.model, "joint_limits", None) or {}
@@ -260,12 +263,10 @@ def warn_outside_limits(scene, args) -> None:
             if name not in limits or name not in sk.joint_names:
                 continue
             kind = sk.joint_types[sk.index(name)]
-            if kind not in ("revolute", "prismatic"):
+            if kind not in (JointType.REVOLUTE, JointType.PRISMATIC):
                 continue
-            v = float(number)  # parse_pose has checked it
-            v = math.radians(v) if kind == "revolute" else v * 1e-3
-            value_kind = "angle" if kind == "revolute" else "position"
-            tracks[name] = Track(np.zeros(1), values=np.array([v]), value_kind=value_kind)
+            v = from_display(float(number), kind)  # parse_pose has checked the number
+            tracks[name] = Track(np.zeros(1), values=np.array([v]), value_kind=ValueKind.of(kind))
         problems = clip_outside_limits(Clip("--pose", tracks), limits)
         problems = [p.replace("tracks.", "--pose ").replace(" at 0 s", "") for p in problems]
     else:

@@ -7,8 +7,7 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
-
+from twin.animation.units import format_value
 from twin.cli.args import load_model_for, serial_port
 from twin.cli.endings import interrupted
 from twin.exit_guard import note
@@ -22,13 +21,10 @@ def arm_skeleton(args, config: ArmConfig):
 
 
 def format_values(names, types, values) -> str:
-    parts = []
-    for name, kind, v in zip(names, types, values, strict=True):
-        if kind == "prismatic":
-            parts.append(f"{name} {v * 1000:+7.2f} mm")
-        else:
-            parts.append(f"{name} {np.degrees(v):+7.2f}°")
-    return "  ".join(parts)
+    return "  ".join(
+        f"{name} {format_value(v, kind, '+7.2f')}"
+        for name, kind, v in zip(names, types, values, strict=True)
+    )
 
 
 def world_with_rig(skeleton, clip=None):
@@ -57,13 +53,12 @@ def stream(args, config, world, mode, banner, status, on_cycle=None):
     or Ctrl-C (an emergency stop, 130), then stopped (on_exit). Returns (status, system).
     on_cycle(cycle) sees every finished cycle (in the caller's thread with an arm host)."""
     with serial_port(args, config) as (device, baud):
+        from twin.app import attach_arm
+
         hw = arm_system(config, device, baud, args.rate)
         hw.on_cycle = on_cycle
-        world.add_system(hw)
         try:
-            hw.start()
-            world.update(0.0)
-            hw.set_mode(mode)
+            attach_arm(world, None, hw, mode)
             print(banner(hw), flush=True)
             if hw.scheduling is not None:
                 print(f"bus loop: {hw.scheduling.words}", flush=True)
@@ -88,7 +83,7 @@ def frame_loop(args, hw, world, status) -> int:
         now = time.perf_counter()
         world.update(now - last)
         last = now
-        if hw.state in ("fault", "hardware_error", "estop"):
+        if hw.state.faulted:
             print(f"stopped: {hw.fault}", file=sys.stderr, flush=True)
             return 1
         if now - shown >= 0.5:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,15 @@ import numpy as np
 from twin.errors import ConfigError
 from twin.hardware.dxl import control_table as ct
 from twin.hardware.dxl.control_table import ITEM
+from twin.hardware.realtime import Realtime
+
+
+class OnExit(StrEnum):
+    """What the servos do when twin lets go of the arm: go limp, or hold their position."""
+
+    TORQUE_OFF = "torque_off"
+    HOLD = "hold"
+
 
 # Ticks a servo accepts in position control mode (its position limits' range).
 POSITION_RANGE = (ITEM["Min Position Limit"].lo, ITEM["Max Position Limit"].hi)
@@ -55,10 +65,12 @@ class ArmConfig:
     protocol: float = 2.0
     rate_hz: float = 100.0
     latency_timer_ms: float = 16.0  # the USB adapter's latency timer; sets reply timeouts
-    on_exit: str = "torque_off"  # or "hold"
+    on_exit: str = OnExit.TORQUE_OFF  # an OnExit
     max_comm_failures: int = 5  # consecutive failed cycles before the fault state
     watchdog_s: float = 0.25  # hold position when no fresh pose arrives for this long
-    realtime: str = "auto"  # the arm host's scheduling: auto, on, off (twin.hardware.realtime)
+    realtime: str = (
+        Realtime.AUTO
+    )  # the arm host's scheduling: auto, on, off (twin.hardware.realtime)
     model: Path | None = None  # the rig this map is for (the file's `model`); None: bundled
     # where the model's ROS packages live ([package_paths] NAME = "dir"), for package://
     package_paths: dict[str, Path] = field(default_factory=dict)

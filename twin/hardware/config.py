@@ -17,7 +17,7 @@ import tomllib
 from pathlib import Path
 
 from twin.errors import ConfigError, ConfigFileError
-from twin.hardware.arm_config import POSITION_RANGE, ArmConfig, JointArrays, JointConfig
+from twin.hardware.arm_config import POSITION_RANGE, ArmConfig, JointArrays, JointConfig, OnExit
 from twin.hardware.config_validation import ON_EXIT, config_from_dict
 from twin.paths import data_path
 from twin.recovery import save_or_recover
@@ -29,6 +29,7 @@ __all__ = [
     "ArmConfig",
     "JointArrays",
     "JointConfig",
+    "OnExit",
     "config_from_dict",
     "default_config_path",
     "limits_that_fit",

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from twin.animation.skeleton import JointType
 from twin.errors import ConfigError
 from twin.hardware.config import POSITION_RANGE, parse_config
 from twin.hardware.dxl import control_table as ct
@@ -67,7 +68,9 @@ def driven_joints(model, only: list[str] | None = None) -> list[int]:
     """Skeleton indices of the joints a servo drives: moving, not mimics, chain order;
     only: just these of them (a ConfigError names any other)."""
     sk = model.skeleton
-    driven = [k for k, kind in enumerate(sk.joint_types) if kind != "fixed" and k not in sk.mimic]
+    driven = [
+        k for k, kind in enumerate(sk.joint_types) if kind != JointType.FIXED and k not in sk.mimic
+    ]
     if only is None:
         return driven
     names = [sk.joint_names[k] for k in driven]
@@ -158,7 +161,7 @@ def joint_map_text(
         velocity = float(velocity) if velocity is not None and velocity > 0 else None
         block = ["", "[[joints]]", f'name = "{jname}"', f"servo_id = {sid}", f'model = "{servo}"']
         block += ["ticks_per_rev = 4096", f"zero_offset_ticks = {ZERO}", "direction = 1"]
-        if kind == "revolute":
+        if kind == JointType.REVOLUTE:
             scale = 180.0 / math.pi
             if limits is None:
                 lo, hi = SERVO_LO_DEG, SERVO_HI_DEG
@@ -180,7 +183,7 @@ def joint_map_text(
                 "servo degrees per metre of slide and set it"
             )
         if lo < SERVO_LO_DEG - TICK_DEG - 1e-6 or hi > SERVO_HI_DEG + TICK_DEG + 1e-6:
-            unit = "°" if kind == "revolute" else "° of servo angle"
+            unit = "°" if kind == JointType.REVOLUTE else "° of servo angle"
             raise ConfigError(
                 f"{model.path}: joint {jname!r}: limits {lo:.2f}..{hi:.2f}{unit} do not fit the "
                 f"{servo}'s position range {SERVO_LO_DEG:.2f}..{SERVO_HI_DEG:.2f}° (ticks "
@@ -203,7 +206,7 @@ def joint_map_text(
             vel, vnote = top, f"the model's {_fmt(velocity)} capped at the servo's top speed"
         else:
             vel, vnote = velocity * scale, f"the model's {_fmt(velocity)}"
-            vnote += " rad/s" if kind == "revolute" else " m/s × ratio"
+            vnote += " rad/s" if kind == JointType.REVOLUTE else " m/s × ratio"
         block.append(f"max_velocity_deg_s = {_fmt(vel)}    # {vnote}")
         block.append(
             f"max_acceleration_deg_s2 = {_fmt(5.0 * vel)}    # top speed in 0.2 s; 0 = no limit"

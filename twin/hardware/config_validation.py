@@ -10,11 +10,11 @@ from pathlib import Path
 from typing import NoReturn
 
 from twin.errors import ConfigFileError
-from twin.hardware.arm_config import POSITION_RANGE, ArmConfig, JointConfig
+from twin.hardware.arm_config import POSITION_RANGE, ArmConfig, JointConfig, OnExit
 from twin.hardware.dxl import control_table as ct
-from twin.hardware.realtime import REALTIME
+from twin.hardware.realtime import REALTIME, Realtime
 
-ON_EXIT = ("torque_off", "hold")
+ON_EXIT = tuple(e.value for e in OnExit)
 
 _BUS_KEYS = {
     "port": str,
@@ -96,7 +96,7 @@ def config_from_dict(doc: dict, path: Path | None = None) -> ArmConfig:
     latency = b.get("latency_timer_ms", 16.0)
     if not (0.0 <= latency <= 255.0):
         fail("bus.latency_timer_ms", f"must be 0..255 ms, got {latency}")
-    on_exit = b.get("on_exit", "torque_off")
+    on_exit = b.get("on_exit", OnExit.TORQUE_OFF)
     if on_exit not in ON_EXIT:
         fail("bus.on_exit", f"must be one of {', '.join(ON_EXIT)}, got {on_exit!r}")
     failures = b.get("max_comm_failures", 5)
@@ -105,7 +105,7 @@ def config_from_dict(doc: dict, path: Path | None = None) -> ArmConfig:
     watchdog = b.get("watchdog_s", 0.25)
     if not (0.0 < watchdog <= 60.0):
         fail("bus.watchdog_s", f"must be in (0, 60] seconds, got {watchdog}")
-    realtime = b.get("realtime", "auto")
+    realtime = b.get("realtime", Realtime.AUTO)
     if realtime not in REALTIME:
         fail("bus.realtime", f"must be one of {', '.join(REALTIME)}, got {realtime!r}")
     port = b.get("port", "/dev/ttyUSB0")
@@ -207,10 +207,10 @@ def config_from_dict(doc: dict, path: Path | None = None) -> ArmConfig:
         protocol=protocol,
         rate_hz=rate,
         latency_timer_ms=latency,
-        on_exit=on_exit,
+        on_exit=OnExit(on_exit),
         max_comm_failures=failures,
         watchdog_s=watchdog,
-        realtime=realtime,
+        realtime=Realtime(realtime),
         model=model_path,
         package_paths=package_paths,
     )

@@ -37,6 +37,7 @@ from twin.ecs.stages import SystemStage
 from twin.errors import HardwareError, TwinError
 from twin.hardware.config import ArmConfig
 from twin.hardware.drive.controller import MAX_ASAP_DT, DriveController, Source
+from twin.hardware.drive.measured import MeasuredState, tracking_error
 from twin.hardware.drive.states import DriveState, Mode, parse_mode
 from twin.hardware.drive.worker import BusWorker
 from twin.hardware.dxl.bus import DynamixelBus
@@ -54,9 +55,10 @@ class HardwareSystem:
 
     Attributes for viewers and tools: mode, state, fault (message or None),
     joint_names, goal_ticks (J,), animation_time (clip time of those goals, None when
-    not from a clip), present_ticks (J,), tracking_error_deg (J,)
-    (goal − present, servo degrees), measured_pose (Pose of the whole skeleton from
-    the present positions, or None), measured_values (J,) (rad or m), cycles,
+    not from a clip), present_ticks (J,), tracking_error_deg (J,) (goal − present,
+    servo degrees), tracking_error (J,) (the same in joint units: rad or m), measured
+    (the latest reading, a MeasuredState), measured_pose (Pose of the whole skeleton
+    from the present positions, or None), measured_values (J,) (rad or m), cycles,
     cycle_hz (rolling), average_hz (whole run), last_cycle_s."""
 
     order = SystemStage.DEVICES
@@ -142,6 +144,14 @@ class HardwareSystem:
         return self.controller.tracking_error_deg
 
     @property
+    def tracking_error(self) -> np.ndarray:
+        """Goal − present per joint in joint units (rad or m); nan where unknown."""
+        ctl = self.controller
+        return tracking_error(
+            ctl.joint_map, ctl.goal_ticks, ctl.present_ticks, ctl.present_ok, ctl.machine.streaming
+        )
+
+    @property
     def animation_time(self) -> float | None:
         return self.controller.animation_time
 
@@ -158,6 +168,10 @@ class HardwareSystem:
     def exit_action(self) -> str:
         """What on_exit did, in words."""
         return self.controller.exit_action
+
+    @property
+    def measured(self) -> MeasuredState:
+        return self.controller.cycles.measured
 
     @property
     def measured_ticks(self) -> np.ndarray | None:
@@ -221,6 +235,10 @@ class HardwareSystem:
     @property
     def running(self) -> bool:
         return self.worker.running
+
+    def servo_name(self, servo_id: int | None) -> str:
+        """ "servo 11 (base_yaw)", as messages name it."""
+        return self.bus.servo(servo_id)
 
     def bind(self, skeleton: Skeleton) -> None:
         self.controller.bind(skeleton)

@@ -25,10 +25,20 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from enum import StrEnum
 
 from twin.errors import HardwareError
 
-REALTIME = ("auto", "on", "off")
+
+class Realtime(StrEnum):
+    """Whether the bus loop asks for real-time scheduling: where it helps, always, never."""
+
+    AUTO = "auto"
+    ON = "on"
+    OFF = "off"
+
+
+REALTIME = tuple(r.value for r in Realtime)
 SHORT_SLICE_S = 100e-6  # what a bus thread at normal priority asks of the fair scheduler
 # sched_setattr, which Python does not wrap, by machine
 _SCHED_SETATTR = {"x86_64": 314, "aarch64": 274, "riscv64": 274, "armv7l": 380, "i686": 351}
@@ -46,10 +56,10 @@ class Scheduling:
     priority: int | None = None
 
 
-def parse_realtime(value: str) -> str:
+def parse_realtime(value: str) -> Realtime:
     if value not in REALTIME:
         raise HardwareError(f"realtime must be one of {', '.join(REALTIME)}, got {value!r}")
-    return value
+    return Realtime(value)
 
 
 def _refusal_words(exc: OSError) -> str:
@@ -65,22 +75,22 @@ def check_realtime(mode: str, priority: int = HOST_PRIORITY) -> Scheduling:
     """Whether a thread of this process may run at SCHED_FIFO priority, asked as mode says
     (see the module docstring): the calling thread gets it for a moment and keeps what it
     had. Raises HardwareError for mode 'on' when the OS refuses."""
-    parse_realtime(mode)
-    if mode == "off":
+    mode = parse_realtime(mode)
+    if mode == Realtime.OFF:
         return Scheduling(False, "normal priority (real-time not asked for: realtime off)")
-    if mode == "auto" and len(_cpus()) < 2:
+    if mode == Realtime.AUTO and len(_cpus()) < 2:
         # the SDK's transactions poll for replies: a real-time poller on the only CPU
         # would keep the kernel from delivering them
         return Scheduling(False, "normal priority (one CPU: realtime auto does not ask)")
     if not hasattr(os, "sched_setscheduler"):
-        if mode == "on":
+        if mode == Realtime.ON:
             raise HardwareError("realtime on: this system has no real-time scheduling")
         return Scheduling(False, "normal priority (this system has no real-time scheduling)")
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except OSError as exc:
-        if mode == "on":
+        if mode == Realtime.ON:
             raise HardwareError(f"realtime on: {_refusal_words(exc)}") from None
         return Scheduling(False, f"normal priority: {_refusal_words(exc)}")
     os.sched_setscheduler(0, policy, param)

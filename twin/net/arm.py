@@ -13,8 +13,9 @@ from typing import Protocol
 
 import numpy as np
 
-from twin.animation.clip import Clip, Track
+from twin.animation.clip import Clip, Interpolation, Track, ValueKind
 from twin.errors import HardwareError
+from twin.hardware.drive.states import DriveState, Mode
 
 
 @dataclass(frozen=True)
@@ -32,9 +33,9 @@ class HostedArm(Protocol):
     joint_types: list[str]
 
     @property
-    def state(self) -> str: ...
+    def state(self) -> DriveState: ...
     @property
-    def mode(self) -> str: ...
+    def mode(self) -> Mode: ...
     @property
     def fault(self) -> str | None: ...
     def wait_reading(self, after: int, timeout: float) -> Reading | None: ...
@@ -73,11 +74,11 @@ class HardwareArm:
             self._cond.notify_all()
 
     @property
-    def state(self) -> str:
+    def state(self) -> DriveState:
         return self.hw.state
 
     @property
-    def mode(self) -> str:
+    def mode(self) -> Mode:
         return self.hw.mode
 
     @property
@@ -117,7 +118,7 @@ class HardwareArm:
     def hold(self) -> None:
         """Brake to a stop where the goal is now: a target at the present goal, which the
         watchdog then keeps holding (the limiter's hold is the same step)."""
-        if self.hw.mode == "drive":
+        if self.hw.mode is Mode.DRIVE:
             self.set_target(self.joint_map.values_from_ticks(self.hw.goal_ticks))
 
     def emergency_stop(self) -> list[int]:
@@ -142,10 +143,10 @@ def trajectory_clip(names, times, positions, types, start=None) -> Clip:
         tracks[name] = Track(
             t,
             values=positions[:, k],
-            value_kind="position" if kind == "prismatic" else "angle",
-            interpolation="lerp",
+            value_kind=ValueKind.of(kind),
+            interpolation=Interpolation.LERP,
         )
-    return Clip("joint_trajectory", tracks, "lerp")
+    return Clip("joint_trajectory", tracks, Interpolation.LERP)
 
 
 def require_known(names: list[str], known: list[str], what: str) -> np.ndarray:

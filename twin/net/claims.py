@@ -90,16 +90,19 @@ class DriveClaims:
                     self.log(f"{d.name} stopped driving: holding the arm")
                     self.hold()
                 return {"ok": True, "message": "released"}
-            if d is not None and d.zid == zid:
+            # the driver renews; or recovers, when an emergency stop is faulting the arm
+            # before it has released the claim (the stop releases it right after)
+            recovering = bool(req.get("recover")) and self.arm.state.faulted
+            if d is not None and d.zid == zid and not recovering:
                 d.last_seen = time.monotonic()
                 return {"ok": True, "message": "driving", "driver": d.name}
-            if d is not None:
+            if d is not None and d.zid != zid:
                 since = time.strftime("%H:%M:%S", time.localtime(d.since))
                 msg = f"{d.name} drives the arm (since {since}); only one peer drives at a time"
                 self.refuse(("claim", zid), f"drive claim from {name}: {msg}")
                 return {"ok": False, "message": msg, "driver": d.name}
         state = self.arm.state
-        if state in ("estop", "fault", "hardware_error"):
+        if state.faulted:
             if not req.get("recover"):
                 msg = (
                     f"the arm is in state {state} ({self.arm.fault}); claim with recover "
@@ -111,7 +114,7 @@ class DriveClaims:
             self.arm.recover()
         self.arm.drive()  # HardwareError (e.g. a servo outside its limits) → refused
         with self.lock:
-            if self.driver is not None:  # someone else won meanwhile
+            if self.driver is not None and self.driver.zid != zid:  # someone else won meanwhile
                 return {"ok": False, "message": f"{self.driver.name} drives the arm"}
             self.driver = Driver(name, zid, gids)
             self.on_claimed()

@@ -14,7 +14,7 @@ import numpy as np
 from mcap.exceptions import McapError
 from mcap.writer import CompressionType, Writer
 
-from twin.animation.clip import Clip, Track
+from twin.animation.clip import Clip, Interpolation, Track, ValueKind
 from twin.errors import TwinError
 from twin.net import rmw, topics
 
@@ -102,8 +102,8 @@ def clip_from_mcap(path: str | Path, joint_types: dict[str, str]) -> Clip:
         name: Track(
             t,
             values=values[:, k],
-            value_kind="position" if joint_types[name] == "prismatic" else "angle",
+            value_kind=ValueKind.of(joint_types[name]),
         )
         for k, name in enumerate(names)
     }
-    return Clip(path.stem, tracks, "lerp")
+    return Clip(path.stem, tracks, Interpolation.LERP)

@@ -1,9 +1,11 @@
 """RemoteArm: an arm served by `twin serve` elsewhere, seen through Zenoh.
 
-It stands where a HardwareSystem stands for a local port (mirror, drive, the viewer):
-mode, state, fault, joint_names, measured_values, measured_pose, tracking_error_deg,
-cycles, cycle_hz, emergency_stop(), recover(), set_mode(), and the ECS hook update()
-(mirror: pose the rig from /joint_states; drive: stream the rig's pose as targets)."""
+It is an ArmHandle (twin.hardware.handle), as a HardwareSystem is for a local port
+(mirror, drive, the viewer): mode, state, fault, joint_names, measured (and its values and
+pose), tracking_error (joint units) and tracking_error_deg (the same numbers × 180/π, as
+the displays print them), cycles, cycle_hz, start(), stop(), set_mode(), emergency_stop(),
+recover(), servo_name(), and the ECS hook update() (mirror: pose the rig from
+/joint_states; drive: stream the rig's pose as targets)."""
 
 from __future__ import annotations
 
@@ -17,8 +19,12 @@ from types import SimpleNamespace
 import numpy as np
 import zenoh
 
+from twin.animation.skeleton import Pose, Skeleton
 from twin.ecs.stages import SystemStage
 from twin.errors import HardwareError
+from twin.hardware.config import OnExit
+from twin.hardware.drive.measured import MeasuredState
+from twin.hardware.drive.states import DriveState, Mode
 from twin.net import rmw, topics
 from twin.net.node import NetError, RosNode, open_session
 
@@ -30,11 +36,42 @@ def peer_name(role: str) -> str:
     return f"{role} {os.environ.get('USER', 'user')}@{socket.gethostname()} pid {os.getpid()}"
 
 
+class ServedJoints:
+    """A served arm's joints (by name, in its order) on this model's skeleton: how its
+    joint values pose the whole skeleton (a JointMapping for MeasuredState)."""
+
+    def __init__(self, skeleton: Skeleton, names: list[str]):
+        missing = [n for n in names if n not in skeleton.joint_names]
+        if missing:
+            raise HardwareError(
+                f"the served arm has joints {', '.join(missing)} that this model lacks"
+            )
+        self.skeleton = skeleton
+        self.names = list(names)
+        self.index = np.array([skeleton.joint_names.index(n) for n in names], dtype=np.int64)
+
+    def values_from_ticks(self, ticks) -> np.ndarray:
+        raise HardwareError("a served arm reports joint values, not servo ticks")
+
+    def pose_from_values(self, values) -> Pose:
+        sk = self.skeleton
+        full = np.zeros(sk.joint_count)
+        full[self.index] = values
+        pose = sk.pose_from_values(full)
+        sk.apply_mimic(pose)
+        return pose
+
+
 class RemoteArm:
+    """An ArmHandle on an arm `twin serve` serves. ``state`` is the host's DriveState; until
+    its first status arrives (connecting) it reads DriveState.IDLE, and a state this
+    version does not know reads IDLE too (not faulted: the host's fault text says more).
+    start() waits for the host; the constructor only opens the session."""
+
     order = SystemStage.DEVICES  # as HardwareSystem
     # How this peer ends, for the exit reports shared with local ports: it releases the
     # arm and the host holds it (the host applies its own on_exit when it stops).
-    config = SimpleNamespace(on_exit="hold", servo_ids=[])
+    config = SimpleNamespace(on_exit=OnExit.HOLD, servo_ids=[])
     exit_action = "released: the host holds the arm"
 
     def __init__(
@@ -54,7 +91,7 @@ class RemoteArm:
         self.node = RosNode(self.session, f"twin_{role}_{os.getpid()}", domain)
         self.skeleton = skeleton
         self.rig = rig
-        self.mode = "mirror"
+        self.mode = Mode.MIRROR
         self.host_status: dict = {}
         self.joint_names: list[str] = []
         self.cycles = 0
@@ -62,9 +99,10 @@ class RemoteArm:
         self.last_stamp_ns = 0
         self.last_received_ns = 0
         self._lock = threading.Lock()
-        self._values: np.ndarray | None = None
+        self._measured = MeasuredState()
+        self._values: np.ndarray | None = None  # the latest reading's (tracking error's)
         self._commanded: np.ndarray | None = None
-        self._pose = None
+        self._joints: ServedJoints | None = None  # the mapping of measured to poses
         self._times: list[float] = []
         self._driving = False
         self._last_pose_sent = 0.0
@@ -77,7 +115,6 @@ class RemoteArm:
         self.pub_pose = n.publisher(*topics.POSE_TARGET)
         self.pub_clip = n.publisher(*topics.CLIP)
         self.pub_estop = n.publisher(*topics.EMERGENCY_STOP)
-        self._index: np.ndarray | None = None
 
     # ------------------------------------------------------------------ incoming
 
@@ -90,9 +127,9 @@ class RemoteArm:
         with self._lock:
             if msg.names != self.joint_names:
                 self.joint_names = list(msg.names)
-                self._index = None
+                self._joints = None
             self._values = msg.positions
-            self._pose = None
+            self._measured.store_values(msg.positions)
             self.last_stamp_ns = msg.stamp_ns
             self.last_received_ns = time.time_ns()
             self.cycles += 1
@@ -115,17 +152,33 @@ class RemoteArm:
             pass
 
     @property
-    def state(self) -> str:
-        return self.host_status.get("state", "connecting")
+    def state(self) -> DriveState:
+        """The host's state; IDLE until its first status (see the class docstring)."""
+        try:
+            return DriveState(self.host_status.get("state", DriveState.IDLE))
+        except ValueError:
+            return DriveState.IDLE
 
     @property
     def fault(self) -> str | None:
         return self.host_status.get("fault")
 
     @property
+    def measured(self) -> MeasuredState:
+        return self._measured
+
+    @property
     def measured_values(self) -> np.ndarray | None:
-        with self._lock:
-            return None if self._values is None else self._values.copy()
+        return self._measured.values(None)
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """Commanded − measured per joint in joint units (rad or m) while the host drives;
+        nan where unknown."""
+        m, c = self._values, self._commanded
+        if m is None or c is None or len(m) != len(c) or self.host_status.get("mode") != "drive":
+            return np.full(len(self.joint_names), np.nan)
+        return c - m
 
     @property
     def tracking_error_deg(self) -> np.ndarray:
@@ -134,35 +187,32 @@ class RemoteArm:
             return np.full(len(self.joint_names), np.nan)
         return np.degrees(c - m)
 
-    def _joint_index(self) -> np.ndarray:
-        if self._index is None:
-            names = self.skeleton.joint_names
-            missing = [n for n in self.joint_names if n not in names]
-            if missing:
-                raise HardwareError(
-                    f"the served arm has joints {', '.join(missing)} that this model lacks"
-                )
-            self._index = np.array([names.index(n) for n in self.joint_names], dtype=np.int64)
-        return self._index
+    def servo_name(self, servo_id: int | None) -> str:
+        """The host names its servos; here only the id is known."""
+        return "the served arm" if servo_id is None else f"servo {servo_id}"
+
+    def _served_joints(self) -> ServedJoints:
+        with self._lock:
+            joints, names = self._joints, self.joint_names
+        if joints is None or joints.skeleton is not self.skeleton:
+            assert self.skeleton is not None, "called with a skeleton only"
+            joints = ServedJoints(self.skeleton, names)
+            with self._lock:
+                if self.joint_names == names:
+                    self._joints = joints
+        return joints
 
     @property
-    def measured_pose(self):
-        if self.skeleton is None:
+    def measured_pose(self) -> Pose | None:
+        if self.skeleton is None or self._measured.values(None) is None:
             return None
-        with self._lock:
-            values, pose = self._values, self._pose
-        if values is None:
-            return None
-        if pose is None:
-            sk = self.skeleton
-            full = np.zeros(sk.joint_count)
-            full[self._joint_index()] = values
-            pose = sk.pose_from_values(full)
-            sk.apply_mimic(pose)
-            with self._lock:
-                if self._values is values:
-                    self._pose = pose
-        return pose
+        return self._measured.pose(self._served_joints())
+
+    def start(self, mode: str = "mirror") -> RemoteArm:
+        """Wait for the host (its status and a reading), then set_mode(mode)."""
+        self.wait_connected()
+        self.set_mode(mode)
+        return self
 
     def wait_connected(self, timeout: float = 15.0) -> None:
         """Until the host's status and a joint state arrived; NetError naming the endpoint."""
@@ -200,7 +250,7 @@ class RemoteArm:
         if not reply.get("ok"):
             raise HardwareError(f"{self.where}: not driving: {reply.get('message')}")
         self._driving = True
-        self.mode = "drive"
+        self.mode = Mode.DRIVE
         if self._heartbeat is None:
             self._heartbeat = threading.Thread(target=self._renew, daemon=True)
             self._heartbeat.start()
@@ -215,7 +265,7 @@ class RemoteArm:
                 continue
             if not reply.get("ok"):
                 self._driving = False
-                self.mode = "mirror"
+                self.mode = Mode.MIRROR
 
     def release(self) -> None:
         if self._driving:
@@ -224,7 +274,7 @@ class RemoteArm:
                 self._request({"release": True}, timeout=3.0)
             except (NetError, HardwareError):
                 pass
-        self.mode = "mirror"
+        self.mode = Mode.MIRROR
 
     @property
     def driving(self) -> bool:
@@ -243,10 +293,10 @@ class RemoteArm:
         """Ask the host to stop (any peer may); waits briefly for it to say so. None: which
         servos confirmed it is the host's to report."""
         self._driving = False
-        self.mode = "mirror"
+        self.mode = Mode.MIRROR
         self.pub_estop.put(rmw.string_bytes(self.name))
         deadline = time.monotonic() + 2.0
-        while time.monotonic() < deadline and self.state != "estop":
+        while time.monotonic() < deadline and self.state is not DriveState.ESTOP:
             time.sleep(0.01)
         return None
 
@@ -276,7 +326,7 @@ class RemoteArm:
         if self.skeleton is None:
             self.skeleton = rig.skeleton
         if not self._driving:
-            if self.mode == "mirror":
+            if self.mode is Mode.MIRROR:
                 pose = self.measured_pose
                 if pose is not None:
                     rig.pose.assign(pose)
@@ -285,7 +335,7 @@ class RemoteArm:
         if now - self._last_pose_sent < 1.0 / POSE_STREAM_HZ or not self.joint_names:
             return
         self._last_pose_sent = now
-        values = self.skeleton.joint_values(rig.pose)[self._joint_index()]
+        values = self.skeleton.joint_values(rig.pose)[self._served_joints().index]
         self.send_values(self.joint_names, values)
 
     def stop(self) -> None:

@@ -20,6 +20,7 @@ import numpy as np
 import zenoh
 
 from twin.animation.clip import ClipError
+from twin.animation.player import LOOP_MODES, LoopMode
 from twin.errors import TwinError
 from twin.net import rmw, topics
 from twin.net.arm import require_known, trajectory_clip
@@ -199,11 +200,11 @@ class ArmServer:
 
         try:
             doc = json.loads(rmw.parse_string(payload))
-            loop = doc.get("loop", "repeat")
-            if loop not in ("once", "repeat", "pingpong"):
+            loop = doc.get("loop", LoopMode.REPEAT)
+            if loop not in LOOP_MODES:
                 raise ClipError(f"unknown loop mode {loop!r}")
             clip = clip_from_dict(doc["clip"], "<clip from the network>")
-            self.arm.play(clip, loop)
+            self.arm.play(clip, LoopMode(loop))
         except (TwinError, ValueError, KeyError, TypeError, AttributeError) as exc:
             self._refuse(("clip", str(exc)), f"clip from {self.claims.driver_name()}: {exc}")
             return
@@ -228,7 +229,7 @@ class ArmServer:
 
         def start() -> None:
             if self.arm.mode != "drive" or self.arm.state not in ("running", "hold"):
-                if self.arm.state in ("estop", "fault", "hardware_error"):
+                if self.arm.state.faulted:
                     self.log(f"refused: joint trajectory from {who}: the arm is {self.arm.state}")
                     return
                 self.arm.drive()
@@ -236,7 +237,7 @@ class ArmServer:
             start_values = r.commanded[idx] if r is not None else None
             types = [self.arm.joint_types[i] for i in idx]
             clip = trajectory_clip(msg.names, msg.times, msg.positions, types, start_values)
-            self.arm.play(clip, "once")
+            self.arm.play(clip, LoopMode.ONCE)
             self.log(
                 f"{who} sends a joint trajectory: {len(msg.times)} points over "
                 f"{msg.times[-1]:g} s for {', '.join(msg.names)}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
@@ -22,14 +23,21 @@ class Hidden:
     """On a Rig entity: do not draw it."""
 
 
-SHADE_MODES = ("material", "weights")
+class ShadeMode(StrEnum):
+    """How a surface is coloured: by its material, or by its vertices' bone weights."""
+
+    MATERIAL = "material"
+    WEIGHTS = "weights"
+
+
+SHADE_MODES = tuple(m.value for m in ShadeMode)
 
 
 @dataclass
 class RenderSettings:
     """What the renderer draws and how; the viewer's GUI edits these."""
 
-    shade_mode: str = "material"  # or "weights": colour each vertex by its bone weights
+    shade_mode: str = ShadeMode.MATERIAL  # a ShadeMode
     textures: bool = True  # use materials' textures where they have one
     wireframe: bool = False
     floor: bool = True

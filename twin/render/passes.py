@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from twin.errors import RenderError
-from twin.render.components import SHADE_MODES
+from twin.render.components import SHADE_MODES, ShadeMode
 from twin.render.frame import DrawGroup, Lighting, MaterialParams, View, mat_bytes
 from twin.render.geometry import floor_extent
 from twin.render.resources import FixedResources, MeshCache, TextureCache
@@ -147,7 +147,9 @@ class FramePasses:
         prog.set("matColor", tuple(float(c) for c in color[:4]))
         prog.set("shininess", float(max(mat.shininess, 1.0)))
         use_tex = bool(
-            settings.textures and mat.texture is not None and settings.shade_mode == "material"
+            settings.textures
+            and mat.texture is not None
+            and settings.shade_mode == ShadeMode.MATERIAL
         )
         prog.set("useTexture", use_tex)
         (self.textures.texture(mat.texture) if use_tex else self.fixed.white).use(location=0)

@@ -7,7 +7,7 @@ import numpy as np
 from twin.ecs import World
 from twin.render.components import Ghost, Hidden, Stage
 from twin.render.renderer import Lighting, RigDraw, View
-from twin.scene import Camera, Light, Rig, update_camera
+from twin.scene import Camera, Light, LightKind, Rig, update_camera
 
 
 def _mesh_components():
@@ -117,11 +117,11 @@ def lighting_from_world(world: World, base: Lighting | None = None) -> Lighting:
     lt = base or Lighting()
     seen_ambient = seen_point = False
     for _, light in world.query(Light):
-        if light.kind == "ambient" and not seen_ambient:
+        if light.kind == LightKind.AMBIENT and not seen_ambient:
             lt.ambient_color = np.asarray(light.color, float)
             lt.ambient_strength = float(light.intensity)
             seen_ambient = True
-        elif light.kind == "point" and not seen_point:
+        elif light.kind == LightKind.POINT and not seen_point:
             lt.light_color = np.asarray(light.color, float)
             lt.light_intensity = float(light.intensity)
             lt.light_position = np.asarray(light.position, float)

@@ -2,7 +2,16 @@
 and the systems that animate and place them, on the ECS kernel."""
 
 from twin.scene.animate import AnimationSystem
-from twin.scene.components import Camera, GlobalTransform, JointRef, Light, Rig, Transform
+from twin.scene.components import (
+    Camera,
+    GlobalTransform,
+    JointRef,
+    Light,
+    LightKind,
+    Projection,
+    Rig,
+    Transform,
+)
 from twin.scene.systems import CameraSystem, TransformSystem, update_camera
 
 __all__ = [
@@ -12,6 +21,8 @@ __all__ = [
     "GlobalTransform",
     "JointRef",
     "Light",
+    "LightKind",
+    "Projection",
     "Rig",
     "Transform",
     "TransformSystem",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
@@ -59,9 +60,23 @@ class GlobalTransform:
     matrix: np.ndarray = field(default_factory=lambda: np.eye(4))
 
 
+class Projection(StrEnum):
+    """How a camera maps the view to the image."""
+
+    PERSPECTIVE = "perspective"
+    ORTHOGRAPHIC = "orthographic"
+
+
+class LightKind(StrEnum):
+    """A light that shines from a position, or one that lights everything evenly."""
+
+    POINT = "point"
+    AMBIENT = "ambient"
+
+
 @dataclass
 class Camera:
-    projection: str = "perspective"  # or "orthographic"
+    projection: str = Projection.PERSPECTIVE  # a Projection
     fovy: float = np.radians(40.0)
     near: float = 0.01
     far: float = 50.0
@@ -78,7 +93,7 @@ class Camera:
 
 @dataclass
 class Light:
-    kind: str = "point"  # or "ambient"
+    kind: str = LightKind.POINT  # a LightKind
     color: np.ndarray = _vec(1.0, 1.0, 1.0)
     intensity: float = 1.0
     position: np.ndarray = _vec(0.6, 1.0, 0.8)

@@ -9,7 +9,7 @@ from twin.ecs.stages import SystemStage
 from twin.ecs.world import World
 from twin.math import compose, look_at, orthographic, perspective
 from twin.scene.batch import RigBatch, rig_batches, transform_rows
-from twin.scene.components import Camera, GlobalTransform, JointRef, Rig, Transform
+from twin.scene.components import Camera, GlobalTransform, JointRef, Projection, Rig, Transform
 
 
 class TransformSystem:
@@ -160,9 +160,9 @@ def update_camera(cam: Camera) -> None:
     if key == cam.computed_from:
         return
     cam.view = look_at(cam.eye, cam.target, cam.up)
-    if cam.projection == "perspective":
+    if cam.projection == Projection.PERSPECTIVE:
         cam.proj = perspective(cam.fovy, cam.aspect, cam.near, cam.far)
-    elif cam.projection == "orthographic":
+    elif cam.projection == Projection.ORTHOGRAPHIC:
         cam.proj = orthographic(cam.ortho_height, cam.aspect, cam.near, cam.far)
     else:
         raise ValueError(f"unknown camera projection {cam.projection!r}")

@@ -22,7 +22,7 @@ fields pyassimp also lacks (``aiMesh.mAABB``/``mTextureCoordsNames``,
 that pyassimp's generic converter leaves them alone.
 
 Only the layout changes; names and meaning stay pyassimp's, so ``pyassimp.load``
-and ``pyassimp.export`` work as documented afterwards. ``tests/assets/test_assets_assimp.py``
+and ``pyassimp.export`` work as documented afterwards. ``tests/assets/assimp/test_assimp.py``
 proves that weights, offset matrices and rotation keys read back equal the file's."""
 
 from __future__ import annotations

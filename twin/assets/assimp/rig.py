@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.animation.skeleton import Skeleton, SkeletonError
+from twin.animation.skeleton import JOINT_TYPES, JointType, Skeleton, SkeletonError
 from twin.assets.assimp import memory
 from twin.assets.assimp.meshes import RawMesh
 from twin.assets.assimp.reader import ImportedScene, Node
@@ -155,7 +155,7 @@ def _skeleton(src: ImportedScene, nodes: list[Node], joints: list[int], model_na
             np.array([[0, 0, 0, 1.0]]),
             np.ones((1, 3)),
             np.eye(4)[None],
-            ["fixed"],
+            [JointType.FIXED],
             np.zeros((1, 3)),
             {},
         )
@@ -194,11 +194,12 @@ def _skeleton(src: ImportedScene, nodes: list[Node], joints: list[int], model_na
     for j, ni in enumerate(joints):
         ex = nodes[ni].extras
         extras[names[j]] = ex
-        kind = ex.get("joint_type", "fixed")
-        if kind not in ("revolute", "prismatic", "fixed"):
+        kind = ex.get("joint_type", JointType.FIXED)
+        if kind not in JOINT_TYPES:
             src.fail(f"joint {names[j]!r}: joint_type {kind!r} is not revolute, prismatic or fixed")
+        kind = JointType(kind)
         types.append(kind)
-        if kind != "fixed":
+        if kind != JointType.FIXED:
             axis = np.asarray(ex.get("axis", ()), float).reshape(-1)
             if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-9:
                 src.fail(

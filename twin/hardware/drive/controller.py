@@ -24,9 +24,10 @@ from collections.abc import Callable
 import numpy as np
 
 from twin.animation.clip import Clip
+from twin.animation.player import LoopMode
 from twin.animation.skeleton import Pose, Skeleton
 from twin.errors import HardwareError
-from twin.hardware.config import ArmConfig
+from twin.hardware.config import ArmConfig, OnExit
 from twin.hardware.drive.cycle import DriveCycle
 from twin.hardware.drive.exit_policy import TORQUE_OFF, apply_on_exit
 from twin.hardware.drive.joint_map import JointMap
@@ -111,7 +112,9 @@ class DriveController:
 
     # ------------------------------------------------------------------ sources
 
-    def play(self, clip: Clip, playhead: float = 0.0, speed: float = 1.0, loop: str = "repeat"):
+    def play(
+        self, clip: Clip, playhead: float = 0.0, speed: float = 1.0, loop: str = LoopMode.REPEAT
+    ):
         """Drive a clip by clock time (no watchdog). A clip the rig cannot play (other
         joints) raises here, not as a silent hold in every cycle."""
         self.playback.check_clip(clip)
@@ -203,7 +206,7 @@ class DriveController:
             except BusError:
                 # the servos switched on before the one that failed hold where they are; the
                 # exit would not turn them off (drive never began), so on_exit applies now
-                if self.config.on_exit == "torque_off":
+                if self.config.on_exit == OnExit.TORQUE_OFF:
                     try:
                         bus.torque_off_all()
                     except BusError:
@@ -238,7 +241,7 @@ class DriveController:
         was_mode = machine.mode
         was_on = machine.mode is not Mode.OFF and machine.state is not DriveState.ESTOP
         streaming = machine.streaming
-        if apply_exit and streaming and self.config.on_exit == "hold":
+        if apply_exit and streaming and self.config.on_exit == OnExit.HOLD:
             token = self.estops
             self.cycles.brake(cancelled=lambda: self.estops != token)
         machine.fire(Event.STOPPED)

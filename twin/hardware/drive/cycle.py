@@ -16,7 +16,7 @@ import numpy as np
 
 from twin.hardware.config import ArmConfig
 from twin.hardware.drive.cycle_health import CycleHealth
-from twin.hardware.drive.measured import MeasuredPositions
+from twin.hardware.drive.measured import MeasuredState
 from twin.hardware.drive.playback import Playback
 from twin.hardware.drive.safety import FaultMonitor
 from twin.hardware.drive.states import DriveState, DriveStateMachine, Event, Mode
@@ -46,7 +46,7 @@ class DriveCycle:
         self.clock = clock
         n = len(config.joints)
         self.health = CycleHealth(FaultMonitor(config.max_comm_failures), n, clock)
-        self.measured = MeasuredPositions()
+        self.measured = MeasuredState()
         self.goal_ticks = np.zeros(n, dtype=np.int64)
         self.present_ticks = np.zeros(n, dtype=np.int64)
         self.present_ok = np.zeros(n, dtype=bool)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 from twin.exit_guard import is_emergency_stop
-from twin.hardware.config import ArmConfig
+from twin.hardware.config import ArmConfig, OnExit
 from twin.hardware.dxl.bus import BusError
 from twin.hardware.dxl.control_table import ITEM
 from twin.hardware.dxl.servo_bus import ServoBus
@@ -27,7 +27,7 @@ def apply_on_exit(bus: ServoBus, config: ArmConfig, hold: bool) -> tuple[str, li
     for on_exit = hold after drive (hold), ask each servo that its torque is still on
     (mirror had torque off: it stays off). Returns (what was done, in words: TORQUE_OFF or
     HOLDING; the ids that did not confirm it)."""
-    if not (hold and config.on_exit == "hold"):
+    if not (hold and config.on_exit == OnExit.HOLD):
         try:
             bus.set_torque(False)
             return TORQUE_OFF, []
@@ -73,7 +73,7 @@ def end_hardware(hw, exc: BaseException | None = None) -> ExitOutcome:
     command) applies on_exit, where a KeyboardInterrupt with on_exit = torque_off takes the
     emergency stop's faster way to it."""
     emergency = exc is not None and is_emergency_stop(exc)
-    if emergency or (isinstance(exc, KeyboardInterrupt) and hw.config.on_exit == "torque_off"):
+    if emergency or (isinstance(exc, KeyboardInterrupt) and hw.config.on_exit == OnExit.TORQUE_OFF):
         unconfirmed = hw.emergency_stop()  # the fastest torque off, even with the thread stuck
         hw.stop()
         kind = ExitKind.EMERGENCY_STOP if emergency else ExitKind.ON_EXIT

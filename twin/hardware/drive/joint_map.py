@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.animation.skeleton import Pose, Skeleton
+from twin.animation.skeleton import JointType, Pose, Skeleton
 from twin.errors import ConfigError
 from twin.hardware.config import ArmConfig
 from twin.math import quat_conj, quat_mul, quat_rotate
@@ -35,17 +35,17 @@ class JointMap:
                 )
             k = skeleton.joint_names.index(j.name)
             kind = skeleton.joint_types[k]
-            if kind == "fixed":
+            if kind == JointType.FIXED:
                 raise ConfigError(
                     f"{where}: {key}.name: joint {j.name!r} is fixed in the model; a servo "
                     "can only drive a revolute or prismatic joint"
                 )
-            if kind == "prismatic" and j.ratio is None:
+            if kind == JointType.PRISMATIC and j.ratio is None:
                 raise ConfigError(
                     f"{where}: {key}.ratio_deg_per_m: is missing; joint {j.name!r} is "
                     "prismatic, so the servo angle is its slide × ratio (degrees per metre)"
                 )
-            if kind == "revolute" and j.ratio is not None:
+            if kind == JointType.REVOLUTE and j.ratio is not None:
                 raise ConfigError(
                     f"{where}: {key}.ratio_deg_per_m: only for prismatic joints; "
                     f"{j.name!r} is revolute"
@@ -57,12 +57,12 @@ class JointMap:
                     f"map {src!r} instead"
                 )
             index.append(k)
-            ratio.append(1.0 if kind == "revolute" else j.ratio)
+            ratio.append(1.0 if kind == JointType.REVOLUTE else j.ratio)
         self.index = np.array(index, dtype=np.int64)  # (J,) skeleton joint of each servo
         self.ratio = np.array(ratio, dtype=float)  # servo rad per joint unit
         self.names = config.joint_names
         self.types = [skeleton.joint_types[k] for k in index]
-        self.revolute = np.array([t == "revolute" for t in self.types])
+        self.revolute = np.array([t == JointType.REVOLUTE for t in self.types])
         # The hot path's form of the same maths. With r = conj(rest) ⊗ q, the twist angle
         # about axis a is 2·atan2(r_xyz · a, r_w) (swing-twist; scale-free, so no
         # normalising), and r is linear in q: r_xyz · a = q · U and r_w = q · W.

@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from twin.animation.clip import Clip
-from twin.animation.player import clip_time
+from twin.animation.player import LoopMode, clip_time
 from twin.animation.skeleton import Pose, Skeleton
 from twin.errors import TwinError
 from twin.hardware.config import ArmConfig
@@ -33,7 +33,7 @@ class Source:
     playhead: float = 0.0
     speed: float = 1.0
     playing: bool = False
-    loop: str = "repeat"
+    loop: str = LoopMode.REPEAT
     pose: Pose | None = None
     expires: bool = True  # subject to the watchdog
 

@@ -36,6 +36,12 @@ class DriveState(StrEnum):
     HARDWARE_ERROR = "hardware_error"
     ESTOP = "estop"
 
+    @property
+    def faulted(self) -> bool:
+        """Stopped by a fault, a servo's hardware error or an emergency stop: only a
+        recovery streams again."""
+        return self in _FAULTED
+
 
 class Event(Enum):
     DRIVE_STARTED = "drive started"  # torque on, ramp reset from present positions

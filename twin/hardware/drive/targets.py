@@ -21,9 +21,9 @@ from bisect import bisect_right
 
 import numpy as np
 
-from twin.animation.clip import Clip
+from twin.animation.clip import Clip, Interpolation
 from twin.animation.sampler import ClipSampler
-from twin.animation.skeleton import Skeleton
+from twin.animation.skeleton import JointType, Skeleton
 from twin.hardware.drive.joint_map import JointMap
 
 # revolute keys and steps must stay this far inside a half turn (as for exact mimic
@@ -78,7 +78,7 @@ class JointValueTargets:
         lines: list[tuple[list[float], list[float], bool] | None] = []
         for j, name in enumerate(joint_map.names):
             track = clip.tracks.get(name)
-            revolute = joint_map.types[j] == "revolute"
+            revolute = joint_map.types[j] == JointType.REVOLUTE
             if track is not None and track.values is None:
                 if (track.rotations if revolute else track.translations) is not None:
                     return None  # keyed as a transform: the pose path reads it
@@ -92,14 +92,14 @@ class JointValueTargets:
             steps = np.abs(np.diff(values))
             if revolute and (
                 np.any(np.abs(values) >= HALF_TURN)
-                or (mode == "slerp" and np.any(steps >= HALF_TURN))
-                or (mode == "lerp" and np.any(steps > 0))  # normalised lerp: not linear
+                or (mode == Interpolation.SLERP and np.any(steps >= HALF_TURN))
+                or (mode == Interpolation.LERP and np.any(steps > 0))  # normalised lerp: not linear
             ):
                 return None
             if not revolute and abs(axis_length[j] - 1.0) > 1e-12:
                 return None  # the mapping reads a slide along the unit axis
             ticks = (zero[j] + per_unit[j] * values).tolist()
-            lines.append((track.times.tolist(), ticks, mode == "step"))
+            lines.append((track.times.tolist(), ticks, mode == Interpolation.STEP))
         keyed = [line[0] for line in lines if line is not None]
         times = np.unique(np.concatenate(keyed)).tolist() if keyed else []
         rows = []

@@ -16,6 +16,7 @@ import numpy as np
 
 from twin.animation.clip import Clip
 from twin.animation.sampler import ClipSampler
+from twin.animation.units import format_value
 
 
 class ClipTracking:
@@ -54,9 +55,5 @@ class ClipTracking:
         jm = self.joint_map
         # compare joints in a common unit: a prismatic joint's servo angle
         worst = int(np.argmax(self.worst * jm.ratio))
-        value = self.worst[worst]
-        if jm.types[worst] == "prismatic":
-            amount = f"{value * 1000:.2f} mm"
-        else:
-            amount = f"{np.degrees(value):.2f}°"
+        amount = format_value(self.worst[worst], jm.types[worst], ".2f")
         return f"max {amount} ({jm.names[worst]}) against the clip"

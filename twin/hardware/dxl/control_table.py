@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from enum import IntEnum
 
 from twin.errors import HardwareError
 
@@ -38,16 +39,25 @@ BAUD_RATES_X: dict[int, int] = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2
                                 5: 3_000_000, 6: 4_000_000, 7: 4_500_000}  # fmt: skip
 FACTORY_BAUDRATE = 57_600  # Baud Rate 1: what a new or factory-reset servo listens at
 
-# Operating Mode (11) values.
-MODE_CURRENT = 0
-MODE_VELOCITY = 1
-MODE_POSITION = 3
-MODE_EXTENDED_POSITION = 4
-MODE_CURRENT_POSITION = 5
-MODE_PWM = 16
-OPERATING_MODES = {"current": MODE_CURRENT, "velocity": MODE_VELOCITY,
-                   "position": MODE_POSITION, "extended_position": MODE_EXTENDED_POSITION,
-                   "current_position": MODE_CURRENT_POSITION, "pwm": MODE_PWM}  # fmt: skip
+
+class OperatingMode(IntEnum):
+    """Operating Mode (11) values: what a servo's goal is."""
+
+    CURRENT = 0
+    VELOCITY = 1
+    POSITION = 3
+    EXTENDED_POSITION = 4
+    CURRENT_POSITION = 5
+    PWM = 16
+
+
+MODE_CURRENT = OperatingMode.CURRENT
+MODE_VELOCITY = OperatingMode.VELOCITY
+MODE_POSITION = OperatingMode.POSITION
+MODE_EXTENDED_POSITION = OperatingMode.EXTENDED_POSITION
+MODE_CURRENT_POSITION = OperatingMode.CURRENT_POSITION
+MODE_PWM = OperatingMode.PWM
+OPERATING_MODES = {m.name.lower(): m for m in OperatingMode}
 
 # Units of the X series.
 RPM_PER_VELOCITY_UNIT = 0.229

@@ -30,7 +30,34 @@ from twin.hardware.dxl.servo_bus import BusError
 STATUS_REPLY_BYTES = 15
 
 
-class BusLink:
+class PortNames:
+    """A port's and its servos' names in messages ("port /dev/ttyUSB0 at 1000000 baud",
+    "servo 11 (base_yaw)"), and the check that the baud rate is a DYNAMIXEL one: what a
+    bus words, and what a handle whose bus is in another process words the same way."""
+
+    def __init__(self, port: str, baudrate: int, ids: Sequence[int], names=None):
+        if baudrate not in ct.BAUD_RATES:
+            raise HardwareError(
+                f"{baudrate} is not a DYNAMIXEL baud rate; use one of "
+                + ", ".join(str(b) for b in ct.BAUD_RATES)
+            )
+        self.port_name = str(port)
+        self.baudrate = int(baudrate)
+        self.ids = [int(i) for i in ids]
+        self.names = list(names) if names is not None else [f"id {i}" for i in self.ids]
+        self._slot = {sid: k for k, sid in enumerate(self.ids)}
+
+    def servo(self, servo_id: int | None) -> str:
+        if servo_id is None:
+            return f"bus {self.port_name}"
+        k = self._slot.get(servo_id)
+        return f"servo {servo_id}" + (f" ({self.names[k]})" if k is not None else "")
+
+    def where(self) -> str:
+        return f"port {self.port_name} at {self.baudrate} baud"
+
+
+class BusLink(PortNames):
     """One serial port, the servos of one arm (ids in joint order)."""
 
     def __init__(
@@ -47,33 +74,13 @@ class BusLink:
         simulator serving this port from this process offers, else one on the wall clock)."""
         if protocol != 2.0:
             raise HardwareError(f"only DYNAMIXEL Protocol 2.0 is supported, not {protocol}")
-        if baudrate not in ct.BAUD_RATES:
-            raise HardwareError(
-                f"{baudrate} is not a DYNAMIXEL baud rate; use one of "
-                + ", ".join(str(b) for b in ct.BAUD_RATES)
-            )
-        self.port_name = str(port)
-        self.baudrate = int(baudrate)
-        self.ids = [int(i) for i in ids]
-        self.names = list(names) if names is not None else [f"id {i}" for i in self.ids]
+        super().__init__(port, baudrate, ids, names)
         self.latency_ms = latency_ms
         self._port_factory = port_factory
         self.lock = threading.RLock()
         self._port: BusPort | None = None
         self._owner: PortLock | None = None  # the port's lock file while open
         self._ph = PacketHandler(2.0)
-        self._slot = {sid: k for k, sid in enumerate(self.ids)}
-
-    # naming
-
-    def servo(self, servo_id: int | None) -> str:
-        if servo_id is None:
-            return f"bus {self.port_name}"
-        k = self._slot.get(servo_id)
-        return f"servo {servo_id}" + (f" ({self.names[k]})" if k is not None else "")
-
-    def where(self) -> str:
-        return f"port {self.port_name} at {self.baudrate} baud"
 
     # port
 

@@ -23,24 +23,34 @@ import numpy as np
 
 from twin.animation.clip import Clip
 from twin.animation.skeleton import Pose, Skeleton
+from twin.ecs.stages import SystemStage
 from twin.errors import HardwareError
 from twin.hardware.config import ArmConfig
-from twin.hardware.drive.controller import DriveController
-from twin.hardware.drive.playback import Source
-from twin.hardware.drive.states import parse_mode
-from twin.hardware.dxl.bus import DynamixelBus
+from twin.hardware.drive.joint_map import JointMap
+from twin.hardware.drive.measured import MeasuredState, tracking_error
+from twin.hardware.drive.playback import Playback, Source
+from twin.hardware.drive.safety import GoalLimiter
+from twin.hardware.drive.states import DriveState, Mode, parse_mode
+from twin.hardware.dxl.link import PortNames
 from twin.hardware.dxl.port import served_port_factory
 from twin.hardware.dxl.port_lock import command_line
 from twin.hardware.ecs_adapter import HardwareSystem, publish_rig
 from twin.hardware.host.channel import START_TIMEOUT_S, Cmd, HostLink, HostSpec, Play, PoseTarget
-from twin.hardware.host.status import STATES, CycleRecord, HostStatusView, StatusBlock
+from twin.hardware.host.status import (
+    MODES,
+    STATES,
+    CycleRecord,
+    HostStatusView,
+    StatusBlock,
+    cycle_records,
+)
 from twin.hardware.realtime import Scheduling, parse_realtime
 
 
 class ArmHostClient(HostStatusView):
     """HardwareSystem's interface, served by an arm host process. See the module docstring."""
 
-    order = 60
+    order = SystemStage.DEVICES
 
     def __init__(
         self,
@@ -67,10 +77,13 @@ class ArmHostClient(HostStatusView):
         self.clock = clock
         self.rig = rig
         self.joint_names = config.joint_names
-        # for names in messages only: the port is the host's
-        self.bus = DynamixelBus(self.port, self.baudrate, config.servo_ids, config.joint_names)
-        # the local side of the joint map and the limiter's numbers (no bus traffic)
-        self._local = DriveController(config, self.bus, self.rate_hz, skeleton, clock)
+        # names in messages only: the port is the host's
+        self.bus = PortNames(self.port, self.baudrate, config.servo_ids, config.joint_names)
+        # this side's joint map, limiter numbers and clip check (no bus traffic)
+        self._playback = Playback(config, GoalLimiter(config.arrays), self.rate_hz, True)
+        if skeleton is not None:
+            self._playback.bind(skeleton)
+        self._measured = MeasuredState()
         self.on_cycle: Callable[[CycleRecord], None] | None = None
         self._proc: subprocess.Popen[bytes] | None = None
         self._conn: Connection | None = None
@@ -81,8 +94,6 @@ class ArmHostClient(HostStatusView):
         self._seen = 0  # ring head already handed to on_cycle
         self._last = None  # (header, now, fault) of the latest read
         self._sent_clip: tuple[int, int] | None = None
-        self._measured_cache: tuple[np.ndarray, Pose] | None = None
-        self._bound_skeleton = skeleton
         self.exit_unconfirmed: list[int] | None = None  # set when on_exit was applied
         self.exit_action = "torque off"  # what on_exit did, in words
 
@@ -101,7 +112,7 @@ class ArmHostClient(HostStatusView):
         ours, theirs = socket.socketpair()
         spec = HostSpec(
             self.config,
-            self._local.skeleton,
+            self._playback.skeleton,
             self.port,
             self.baudrate,
             self.rate_hz,
@@ -237,18 +248,20 @@ class ArmHostClient(HostStatusView):
     def recover(self) -> None:
         self._request(Cmd.RECOVER, timeout=30.0)
 
+    def servo_name(self, servo_id: int | None) -> str:
+        """ "servo 11 (base_yaw)", as messages name it."""
+        return self.bus.servo(servo_id)
+
     def bind(self, skeleton: Skeleton) -> None:
-        self._local.bind(skeleton)
-        self._bound_skeleton = skeleton
-        self._measured_cache = None
+        self._playback.bind(skeleton)
         if self.running:
             self._request(Cmd.BIND, skeleton)
 
     def play(self, clip: Clip, playhead: float = 0.0, speed: float = 1.0, loop: str = "repeat"):
         """Drive a clip by clock time (no watchdog); a clip the rig cannot play raises."""
-        self._local.play(clip, playhead, speed, loop)  # refuses other joints here
-        assert self._local.source is not None, "play just set the source"
-        self._request(Cmd.PLAY, self._play_msg(self._local.source))
+        self._playback.check_clip(clip)  # refuses other joints here
+        source = Source(self.clock(), clip, playhead, speed, True, loop, expires=False)
+        self._request(Cmd.PLAY, self._play_msg(source))
 
     def set_pose(self, pose: Pose) -> None:
         self._post(PoseTarget.of(self.clock(), pose))
@@ -284,56 +297,51 @@ class ArmHostClient(HostStatusView):
         if self.on_cycle is None:
             self._seen = int(status[0][StatusBlock.HEAD])
             return
-        b, n, r = StatusBlock, len(self.joint_names), StatusBlock.ROW
-        for row in status[3]:
-            t, due = row[b.R_ANIM_T], row[b.R_DUE]
-            self.on_cycle(
-                CycleRecord(
-                    int(row[b.R_CYCLE]),
-                    None if np.isnan(t) else float(t),
-                    STATES[int(row[b.R_STATE])],
-                    float(row[b.R_END]),
-                    bool(row[b.R_PLAYING]),
-                    None if np.isnan(due) else float(due),
-                    float(row[b.R_START]),
-                    row[r : r + n].astype(np.int64),
-                    row[r + n : r + 2 * n].astype(np.int64),
-                    row[r + 2 * n :].astype(bool),
-                    self.joint_map,
-                )
-            )
+        for record in cycle_records(status[3], len(self.joint_names), self.joint_map):
+            self.on_cycle(record)
         self._seen = int(status[0][StatusBlock.HEAD])
 
     @property
     def skeleton(self) -> Skeleton | None:
-        return self._local.skeleton
+        return self._playback.skeleton
 
     @property
-    def joint_map(self):
-        return self._local.joint_map
+    def joint_map(self) -> JointMap | None:
+        return self._playback.joint_map
 
     @property
-    def limiter(self):
-        return self._local.limiter
+    def limiter(self) -> GoalLimiter:
+        return self._playback.limiter
+
+    @property
+    def measured(self) -> MeasuredState:
+        """The latest reading the host wrote (stored here when it is a new one)."""
+        ticks = self.measured_ticks
+        if ticks is not None:
+            last = self._measured.ticks
+            if last is None or not np.array_equal(last, ticks):
+                self._measured.store(ticks)
+        return self._measured
 
     @property
     def measured_values(self) -> np.ndarray | None:
-        ticks = self.measured_ticks
-        if ticks is None or self.joint_map is None:
-            return None
-        return self.joint_map.values_from_ticks(ticks)
+        return self.measured.values(self.joint_map)
 
     @property
     def measured_pose(self) -> Pose | None:
-        ticks = self.measured_ticks
-        if ticks is None or self.joint_map is None:
-            return None
-        cache = self._measured_cache
-        if cache is not None and np.array_equal(cache[0], ticks):
-            return cache[1]
-        pose = self.joint_map.pose_from_ticks(ticks)
-        self._measured_cache = (ticks, pose)
-        return pose
+        return self.measured.pose(self.joint_map)
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """Goal − present per joint in joint units (rad or m); nan where unknown."""
+        status = self._read_status()
+        if status is None:
+            return np.full(len(self.joint_names), np.nan)
+        header, now = status[0], status[1]
+        streaming = MODES[int(header[StatusBlock.MODE])] is Mode.DRIVE and STATES[
+            int(header[StatusBlock.STATE])
+        ] in (DriveState.RUNNING, DriveState.HOLD)
+        return tracking_error(self.joint_map, now[0], now[1], now[2].astype(bool), streaming)
 
 
 def make_hardware(config: ArmConfig, skeleton=None, *, process: bool | None = None, **kwargs):

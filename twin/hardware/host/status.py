@@ -125,6 +125,30 @@ class CycleRecord:
     joint_map: object
 
 
+def cycle_records(rows, n: int, joint_map) -> list[CycleRecord]:
+    """The ring rows (of an arm with n joints) as CycleRecords."""
+    b, r = StatusBlock, StatusBlock.ROW
+    records = []
+    for row in rows:
+        t, due = row[b.R_ANIM_T], row[b.R_DUE]
+        records.append(
+            CycleRecord(
+                int(row[b.R_CYCLE]),
+                None if np.isnan(t) else float(t),
+                STATES[int(row[b.R_STATE])],
+                float(row[b.R_END]),
+                bool(row[b.R_PLAYING]),
+                None if np.isnan(due) else float(due),
+                float(row[b.R_START]),
+                row[r : r + n].astype(np.int64),
+                row[r + n : r + 2 * n].astype(np.int64),
+                row[r + 2 * n :].astype(bool),
+                joint_map,
+            )
+        )
+    return records
+
+
 class HostStatusView:
     """The host's status as HardwareSystem's attributes (mode, state, fault, cycle counts
     and rates, goals, present positions, tracking error), read from the block; the latest

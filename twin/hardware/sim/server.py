@@ -37,6 +37,7 @@ from twin.errors import HardwareError
 from twin.hardware.dxl.port import serve_port, withdraw_port
 from twin.hardware.realtime import (
     SIM_PRIORITY,
+    Realtime,
     Scheduling,
     check_realtime,
     set_thread_priority,
@@ -200,7 +201,7 @@ def child_main(
     has reached the servos; the child also ends when the parent's end of the pipe closes."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_IGN)
-    scheduling = check_realtime("auto" if realtime else "off", SIM_PRIORITY)
+    scheduling = check_realtime(Realtime.AUTO if realtime else Realtime.OFF, SIM_PRIORITY)
     if scheduling.realtime:
         set_thread_priority(SIM_PRIORITY)  # (the serving loop is this thread)
     conn = Connection(control_fd)

@@ -17,7 +17,7 @@ PWM saturates beyond 885/6.25 = 142 ticks of error): the horn accelerates with t
 mechanical time constant τm = J·R/(Kt·Ke) = 11.7 ms to the no-load speed, 46 rpm (276 °/s),
 so the rise from 10 % to 90 % takes ≈ 72°/276 °/s ≈ 0.26 s; the last 12° are the linear
 second-order loop, ωn = 43 rad/s, ζ = 0.98: no overshoot, settled (2 %) ≈ 0.36 s after the
-step. tests/hardware/test_sim_dynamics.py computes these from the datasheet figures and
+step. tests/hardware/sim/test_dynamics.py computes these from the datasheet figures and
 checks the simulated servo against them.
 
 Present Current, PWM, Velocity and Temperature follow the motor (temperature: I²R heating

@@ -9,9 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.animation import LOOP_MODES
+from twin.animation import LOOP_MODES, Interpolation, JointType
 from twin.errors import TwinError
+from twin.render.components import ShadeMode
 from twin.render.gui.controller import ViewerController
+from twin.scene import LightKind
 
 # (keys, action): the help overlay shows these, and the README lists them.
 KEYS: tuple[tuple[str, str], ...] = (
@@ -109,7 +111,7 @@ def _playback(imgui, c: ViewerController) -> None:
         changed, cur = imgui.combo("clip", cur, names)
         if changed:
             c.switch_clip(names[cur])
-    modes = ["slerp", "lerp"]
+    modes = [str(Interpolation.SLERP), str(Interpolation.LERP)]
     cur = modes.index(c.clip.interpolation) if c.clip.interpolation in modes else 0
     changed, cur = imgui.combo("interpolation", cur, modes)
     if changed:
@@ -186,7 +188,7 @@ def _joints(imgui, c: ViewerController) -> None:
         j = sk.index(name)
         value = c.joint_value(name)
         lo, hi = c.slider_range(name)
-        unit = "%.1f deg" if sk.joint_types[j] == "revolute" else "%.1f mm"
+        unit = "%.1f deg" if sk.joint_types[j] == JointType.REVOLUTE else "%.1f mm"
         changed, value = imgui.slider_float(name, value, lo, hi, unit)
         if changed:
             try:
@@ -231,7 +233,7 @@ def _camera(imgui, c: ViewerController) -> None:
 
 
 def _light(imgui, c: ViewerController) -> None:
-    light = c.light("point")
+    light = c.light(LightKind.POINT)
     if light is None:
         if imgui.button("Add a point light"):
             c.set_light()
@@ -245,7 +247,7 @@ def _light(imgui, c: ViewerController) -> None:
     changed, inten = imgui.slider_float("intensity", float(light.intensity), 0.0, 3.0)
     if changed:
         c.set_light(intensity=inten)
-    amb = c.light("ambient")
+    amb = c.light(LightKind.AMBIENT)
     if amb is not None:
         changed, col = imgui.color_edit3("ambient", [float(x) for x in amb.color[:3]])
         if changed:
@@ -281,9 +283,9 @@ def _material(imgui, c: ViewerController) -> None:
     changed, v = imgui.checkbox("wireframe (W)", s.wireframe)
     if changed:
         s.wireframe = v
-    changed, v = imgui.checkbox("bone-weight colours (B)", s.shade_mode == "weights")
+    changed, v = imgui.checkbox("bone-weight colours (B)", s.shade_mode == ShadeMode.WEIGHTS)
     if changed:
-        s.shade_mode = "weights" if v else "material"
+        s.shade_mode = ShadeMode.WEIGHTS if v else ShadeMode.MATERIAL
     changed, v = imgui.slider_float("specular", float(s.specular_strength), 0.0, 2.0)
     if changed:
         s.specular_strength = v

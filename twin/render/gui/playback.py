@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.animation import LOOP_MODES, clipfile
+from twin.animation import LOOP_MODES, Interpolation, LoopMode, clipfile
 from twin.errors import TwinError
 from twin.render.gui.state import FRAME_STEP, ViewerState
 
@@ -65,7 +65,7 @@ class PlaybackActions(ViewerState):
             raise TwinError(f"unknown loop mode {mode!r}; use one of {', '.join(LOOP_MODES)}")
         if self.player is not None:
             t = self.time
-            self.player.loop = mode
+            self.player.loop = LoopMode(mode)
             self.player.seek(t)
 
     def cycle_loop(self) -> None:
@@ -74,17 +74,18 @@ class PlaybackActions(ViewerState):
             self.set_loop(LOOP_MODES[(i + 1) % len(LOOP_MODES)])
 
     def set_interpolation(self, mode: str) -> None:
-        if mode not in ("slerp", "lerp"):
+        if mode not in (Interpolation.SLERP, Interpolation.LERP):
             raise TwinError(f"unknown interpolation {mode!r}; use slerp or lerp")
         clip = self.clip
         if clip is not None and clip.interpolation != mode:
-            clip.interpolation = mode
+            clip.interpolation = Interpolation(mode)
             clip.touch()
 
     def toggle_interpolation(self) -> None:
         clip = self.clip
         if clip is not None:
-            self.set_interpolation("lerp" if clip.interpolation == "slerp" else "slerp")
+            lerp, slerp = Interpolation.LERP, Interpolation.SLERP
+            self.set_interpolation(lerp if clip.interpolation == slerp else slerp)
 
     # ---------------------------------------------------------------- keyframes
 

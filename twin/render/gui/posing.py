@@ -9,7 +9,10 @@ import math
 
 import numpy as np
 
+from twin.animation.clip import ValueKind
+from twin.animation.skeleton import JointType
 from twin.animation.skeleton import free_joints as skeleton_free_joints
+from twin.animation.units import from_display, to_display
 from twin.errors import TwinError
 from twin.math import quat_conj, quat_mul
 from twin.math.euler import euler_xyz_from_quat, quat_from_euler_xyz
@@ -22,17 +25,17 @@ class PoseActions(PlaybackActions):
     def slider_range(self, joint: str) -> tuple[float, float]:
         """A joint slider's range in degrees or millimetres (the joint's limits)."""
         sk = self.skeleton
-        revolute = sk.joint_types[sk.index(joint)] == "revolute"
+        kind = sk.joint_types[sk.index(joint)]
+        revolute = kind == JointType.REVOLUTE
         lo, hi = self.joint_limits.get(joint, (-math.pi, math.pi) if revolute else (-0.05, 0.05))
-        scale = math.degrees(1.0) if revolute else 1e3
-        return lo * scale, hi * scale
+        return to_display(lo, kind), to_display(hi, kind)
 
     def joint_value(self, joint: str) -> float:
         """The joint's value in the shown pose: degrees (revolute) or mm (prismatic)."""
         sk = self.skeleton
         j = sk.index(joint)
         v = float(sk.joint_values(self.rig.pose)[j])
-        return math.degrees(v) if sk.joint_types[j] == "revolute" else v * 1e3
+        return to_display(v, sk.joint_types[j])
 
     def set_joint_value(self, joint: str, value: float) -> None:
         """Set a joint (degrees for revolute, millimetres for prismatic) in the selected
@@ -41,9 +44,9 @@ class PoseActions(PlaybackActions):
         sk = self.skeleton
         j = sk.index(joint)
         kind = sk.joint_types[j]
-        if kind == "fixed":
+        if kind == JointType.FIXED:
             raise TwinError(f"joint {joint!r} is fixed")
-        v = math.radians(value) if kind == "revolute" else value * 1e-3
+        v = from_display(value, kind)
         clip = self.clip
         if clip is None:
             values = sk.joint_values(self.rig.pose)
@@ -65,9 +68,7 @@ class PoseActions(PlaybackActions):
         new = sk.pose_from_values(values, base=pose)
         track = clip.tracks.get(joint)
         if track is None:
-            clip.set_key(
-                joint, t, value_kind="angle" if kind == "revolute" else "position", value=v
-            )
+            clip.set_key(joint, t, value_kind=ValueKind.of(kind), value=v)
         elif track.values is not None:
             clip.set_key(joint, t, value=v)
         else:

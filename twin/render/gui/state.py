@@ -7,13 +7,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from twin.animation import AnimationPlayer
+from twin.animation import AnimationPlayer, JointType
 from twin.animation.clipfile import default_clip_path
 from twin.ecs import Entity, World
 from twin.render.camera import OrbitCamera
 from twin.render.components import RenderSettings
 from twin.render.gui.arm_controls import ArmControls
-from twin.scene import Camera, Light, Rig
+from twin.scene import Camera, Light, LightKind, Rig
 
 FRAME_STEP = 1.0 / 30.0
 
@@ -113,7 +113,7 @@ class ViewerState:
         p = self.player
         return None if p is None else p.clip
 
-    def light(self, kind: str = "point") -> Light | None:
+    def light(self, kind: str = LightKind.POINT) -> Light | None:
         for _, light in self.world.query(Light):
             if light.kind == kind:
                 return light
@@ -123,4 +123,8 @@ class ViewerState:
         sk = self.skeleton
         mimics = set(sk.mimic)
         names = sk.joint_names
-        return [n for i, n in enumerate(names) if sk.joint_types[i] != "fixed" and i not in mimics]
+        return [
+            n
+            for i, n in enumerate(names)
+            if sk.joint_types[i] != JointType.FIXED and i not in mimics
+        ]

@@ -9,9 +9,9 @@ import math
 import numpy as np
 
 from twin.errors import TwinError
-from twin.render.components import Ghost, Hidden
+from twin.render.components import Ghost, Hidden, ShadeMode
 from twin.render.gui.state import ViewerState
-from twin.scene import Light
+from twin.scene import Light, LightKind
 
 
 class ViewActions(ViewerState):
@@ -37,7 +37,7 @@ class ViewActions(ViewerState):
         self.orbit.apply(self.camera)
 
     def set_light(self, position=None, color=None, intensity=None) -> None:
-        light = self.light("point")
+        light = self.light(LightKind.POINT)
         if light is None:
             light = Light()
             self.world.add(self.world.create_entity("light"), light)
@@ -70,7 +70,9 @@ class ViewActions(ViewerState):
 
     def toggle_weights(self) -> None:
         s = self.settings
-        s.shade_mode = "material" if s.shade_mode == "weights" else "weights"
+        s.shade_mode = (
+            ShadeMode.MATERIAL if s.shade_mode == ShadeMode.WEIGHTS else ShadeMode.WEIGHTS
+        )
 
     def toggle_ghosts(self) -> None:
         for e, _ in list(self.world.query(Ghost)):

@@ -1,0 +1,175 @@
+"""Every way `twin drive` ends leaves the servos as on_exit says, and says whether they
+confirmed it: SIGTERM, SIGHUP and Ctrl-C to a real process on the simulated bus (a pty
+served by this test process, whose servos the test reads back)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tests.hardware.kit import default_toml, torque_enabled, wait_until
+from tests.kit import ROOT
+from twin.exit_guard import Terminated, exit_guard, exit_status
+from twin.hardware.sim import SimBusServer, make_bus
+
+IDS = [11, 12, 13, 14, 15]
+ENV = dict(os.environ, PYTHONUNBUFFERED="1")
+
+
+@pytest.fixture
+def sim():
+    with SimBusServer(make_bus(IDS)) as server:
+        yield server
+
+
+def _drive_then(sim, sig, *args):
+    """Start `twin drive`, wait until every servo has torque, send sig; (rc, out, err)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin", "drive", "--port", sim.device, "--rate", "100", *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("driving 'wave'"), line + proc.stderr.read()
+        assert wait_until(lambda: all(torque_enabled(sim, IDS)), 30.0)
+        time.sleep(0.2)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc.returncode, out, err
+
+
+@pytest.mark.parametrize(
+    ("sig", "status", "words"),
+    [(signal.SIGTERM, 143, "terminated (SIGTERM)"), (signal.SIGHUP, 129, "hung up (SIGHUP")],
+)
+def test_sigterm_and_sighup_apply_on_exit(sim, sig, status, words):
+    rc, out, err = _drive_then(sim, sig)
+    assert rc == status, err
+    assert words in err
+    assert "on_exit: torque off on servos 11, 12, 13, 14, 15; confirmed by every servo" in err
+    assert "Traceback" not in err
+    assert torque_enabled(sim, IDS) == [0, 0, 0, 0, 0]
+
+
+def test_sigterm_with_on_exit_hold_keeps_torque(sim, tmp_path):
+    cfg = tmp_path / "hold.toml"
+    cfg.write_text(default_toml().replace('on_exit = "torque_off"', 'on_exit = "hold"'))
+    rc, out, err = _drive_then(sim, signal.SIGTERM, "--config", str(cfg))
+    assert rc == 143, err
+    assert "on_exit: holding the last goal (torque on) on servos 11, 12, 13, 14, 15; " in err
+    assert "confirmed by every servo" in err
+    assert torque_enabled(sim, IDS) == [1, 1, 1, 1, 1]
+    # and it stopped streaming: the goals no longer change
+    goals = [sim.bus.get(s, "Goal Position") for s in IDS]
+    time.sleep(0.1)
+    assert [sim.bus.get(s, "Goal Position") for s in IDS] == goals
+
+
+def test_ctrl_c_is_an_emergency_stop_even_with_on_exit_hold(sim, tmp_path):
+    cfg = tmp_path / "hold.toml"
+    cfg.write_text(default_toml().replace('on_exit = "torque_off"', 'on_exit = "hold"'))
+    rc, out, err = _drive_then(sim, signal.SIGINT, "--config", str(cfg))
+    assert rc == 130, err
+    assert "emergency stop: torque off on servos 11, 12, 13, 14, 15; confirmed" in err
+    assert torque_enabled(sim, IDS) == [0, 0, 0, 0, 0]
+
+
+def test_sigterm_to_drive_with_sim_reports_the_servos_confirmation():
+    """--sim: the simulated chain is a child process; a SIGTERM to the process group (what
+    systemd and a closed terminal do) must not take it down before on_exit reaches it."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin", "drive", "--sim", "--rate", "100"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+        start_new_session=True,
+    )
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("driving 'wave'"), line + proc.stderr.read()
+        time.sleep(0.3)
+        os.killpg(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 143, err
+    assert "on_exit: torque off on servos 11, 12, 13, 14, 15; confirmed by every servo" in err
+
+
+def test_a_lost_bus_is_reported_as_unconfirmed(sim):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin", "drive", "--port", sim.device, "--rate", "100"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    try:
+        assert proc.stdout.readline().startswith("driving 'wave'")
+        assert wait_until(lambda: all(torque_enabled(sim, IDS)), 30.0)
+        sim.bus.unplug_all()
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1, err
+    assert "torque off, confirmed" not in out
+    assert "torque off NOT confirmed by 5 of 5 servos" in out
+    assert "warning: not confirmed by servo 11 (base_yaw), servo 12 (shoulder)" in err
+
+
+def test_a_second_signal_does_not_cut_the_clean_up_short(capsys):
+    """The first signal raises; the second, during the clean-up, only says so; the third
+    raises again (a way out of a clean-up that hangs)."""
+    with pytest.raises(Terminated) as first, exit_guard():
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(1)  # the handler runs at the next bytecode
+    assert exit_status(first.value) == 143
+    with exit_guard():
+        try:
+            os.kill(os.getpid(), signal.SIGHUP)
+            time.sleep(1)
+        except Terminated as exc:
+            assert exit_status(exc) == 129
+            os.kill(os.getpid(), signal.SIGTERM)  # during the clean-up
+            time.sleep(0.05)
+            assert "still stopping the servos" in capsys.readouterr().err
+            with pytest.raises(Terminated):
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(1)
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored
+
+
+def test_broken_pipe_is_not_a_traceback():
+    """`twin clip show | head -1`: the reader goes away; twin stops quietly."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin", "clip", "show"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    proc.stdout.close()  # before twin writes anything
+    err = proc.stderr.read()
+    proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert proc.returncode == 141
