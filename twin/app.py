@@ -16,25 +16,34 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, TypeVar
 
 import numpy as np
 
 from twin.animation import AnimationPlayer
-from twin.ecs import World
+from twin.animation.clip import Clip
+from twin.ecs import Entity, World
+from twin.hardware.arm_config import ArmConfig
 from twin.hardware.drive.exit_policy import ExitOutcome, end_hardware
 from twin.hardware.handle import ArmHandle
 from twin.render.camera import clip_planes, frame_camera
 from twin.render.components import Stage
-from twin.render.gui.arm_controls import ArmControls
 from twin.scene import AnimationSystem, Camera, CameraSystem, Light, LightKind, TransformSystem
 from twin.scene.scene import Scene
 
 if TYPE_CHECKING:  # twin.assets stays imported inside the functions that use it, as before
     from twin.assets import Model
+    from twin.hardware.ecs_adapter import HardwareSystem
+    from twin.hardware.host.client import ArmHostClient
+
+    #: An arm whose bus loop runs on this machine (what make_hardware returns).
+    LocalArm = HardwareSystem | ArmHostClient
 
     #: The scene build_scene makes: a Model, and what its hardware hook attached (if any).
-    ModelScene = Scene[Model, ArmControls]
+    ModelScene = Scene[Model, ArmHandle]
+
+#: attach_arm hands back the arm it was given, as the type it was given.
+ArmT = TypeVar("ArmT", bound=ArmHandle)
 
 
 class HardwareHook(Protocol):
@@ -44,12 +53,12 @@ class HardwareHook(Protocol):
     device: str
     mode: str
 
-    def __call__(self, scene: ModelScene) -> ArmControls: ...
+    def __call__(self, scene: ModelScene) -> ArmHandle: ...
 
 
 def build_scene(
-    model=None,
-    clip=None,
+    model: Model | str | Path | None = None,
+    clip: Clip | str | Path | None = None,
     *,
     animate: bool = True,
     player: dict | None = None,
@@ -78,7 +87,8 @@ def build_scene(
         if clip is not None:
             check_clip(clip, model)
             world.add(rig, AnimationPlayer(clip, **(player or {})))
-    lo, hi = animated_bounds(model, clip)
+    # animate=False: a Clip still frames the camera (a name or a file is only resolved to play)
+    lo, hi = animated_bounds(model, clip if isinstance(clip, Clip) else None)
     if arms != 1:
         lo, hi = add_fleet(world, model, rig, arms, lo, hi)
     cam_e = world.create_entity("camera")
@@ -107,7 +117,9 @@ def build_scene(
 MAX_ARMS = 2000
 
 
-def add_fleet(world, model, first, arms: int, lo, hi) -> tuple[np.ndarray, np.ndarray]:
+def add_fleet(
+    world: World, model: Model, first: Entity, arms: int, lo, hi
+) -> tuple[np.ndarray, np.ndarray]:
     """Spawn arms - 1 more copies of model beside the first (entity first) on a square
     grid, spaced by the model's footprint over its clip, each playing the first's clip
     an even share of its duration later; returns the box around all of them."""
@@ -141,7 +153,7 @@ BOUNDS_VERTICES = 2000
 BOUNDS_SAMPLES = 24
 
 
-def animated_bounds(model, clip=None, samples: int = BOUNDS_SAMPLES):
+def animated_bounds(model: Model, clip: Clip | None = None, samples: int = BOUNDS_SAMPLES):
     """World box (lo, hi) around the model's skinned vertices over the clip (its
     keyframes and evenly spaced times, at most samples of them; the rest pose when
     there is no clip), so a
@@ -230,7 +242,7 @@ MODEL_SUFFIXES = frozenset(
 )
 
 
-def is_bundled_arm(model) -> bool:
+def is_bundled_arm(model: Model) -> bool:
     from twin.assets import default_model_path
 
     try:
@@ -239,7 +251,7 @@ def is_bundled_arm(model) -> bool:
         return False
 
 
-def resolve_clip(model, clip) -> tuple[object | None, Path | None]:
+def resolve_clip(model: Model, clip: Clip | str | Path | None) -> tuple[Clip | None, Path | None]:
     """(Clip or None, the clip file or None) for what a user named.
 
     clip: a Clip; None for the default (the bundled arm's wave.json, any other
@@ -280,13 +292,13 @@ def resolve_clip(model, clip) -> tuple[object | None, Path | None]:
     )
 
 
-def _clip_names(model) -> str:
+def _clip_names(model: Model) -> str:
     if not model.clips:
         return f"{model.name} has no clips of its own"
     return f"clips of {model.name}: " + ", ".join(model.clips)
 
 
-def check_clip(clip, model) -> None:
+def check_clip(clip: Clip, model: Model) -> None:
     """Refuse, with a short message, a clip that animates joints the model lacks."""
     from twin.animation.clip import ClipError, clip_mismatch
 
@@ -302,36 +314,40 @@ def check_clip(clip, model) -> None:
 class PortHook:
     """A hook that attaches the servos on a port to a scene (see attach_hardware)."""
 
-    def __init__(self, config, device: str, baud, mode: str, options: dict) -> None:
+    def __init__(
+        self, config: ArmConfig, device: str, baud: int | None, mode: str, options: dict
+    ) -> None:
         self.config = config
         self.device = device
         self.baud = baud
         self.mode = mode
         self.options = options
 
-    def __call__(self, scene: ModelScene) -> ArmControls:
+    def __call__(self, scene: ModelScene) -> ArmHandle:
         return attach_hardware(
             scene, self.config, self.device, self.baud, self.mode, **self.options
         )
 
 
-def hardware_hook(config, device: str, baud, mode: str, **options) -> HardwareHook:
+def hardware_hook(
+    config: ArmConfig, device: str, baud: int | None, mode: str, **options
+) -> HardwareHook:
     """A hook that attaches servos to a scene (see attach_hardware)."""
     return PortHook(config, device, baud, mode, options)
 
 
 def attach_hardware(
     scene: ModelScene,
-    config,
-    device,
-    baud,
+    config: ArmConfig,
+    device: str | None,
+    baud: int | None,
     mode: str,
     *,
     ghost: bool = True,
     rate_hz: float | None = None,
     on_cycle=None,
     report_stop: Callable[[ExitOutcome], object] | None = None,
-):
+) -> LocalArm:
     """A HardwareSystem on the scene's rig (drive: the animation moves the servos;
     mirror: the servos pose the rig); in drive mode with ghost, a translucent second
     rig shows the pose read back from the servos. Returns the started system; if
@@ -340,7 +356,7 @@ def attach_hardware(
     from twin.hardware.host import make_hardware
 
     # the bus loop runs in an arm host process: the renderer in this one cannot stall it
-    hw = make_hardware(
+    hw: LocalArm = make_hardware(
         config, scene.model.skeleton, port=device, baudrate=baud, rate_hz=rate_hz, rig=scene.rig
     )
     if on_cycle is not None:
@@ -357,13 +373,13 @@ def attach_hardware(
 
 def attach_arm(
     world: World,
-    rig,
-    arm: ArmHandle,
+    rig: Entity | None,
+    arm: ArmT,
     mode: str,
-    ghost_model=None,
+    ghost_model: Model | None = None,
     *,
     on_failure: Callable[[BaseException], object] | None = None,
-) -> ArmHandle:
+) -> ArmT:
     """Wire an arm handle (in-process, arm host or remote) to world: the handle as a system
     on rig (the entity whose Rig it drives or mirrors; None: the first Rig), with
     ghost_model a translucent second rig of that model posed from what the arm measures;
@@ -392,7 +408,7 @@ def attach_arm(
     return arm
 
 
-def stop_hardware(hw, exc: BaseException | None = None) -> ExitOutcome:
+def stop_hardware(hw: ArmHandle, exc: BaseException | None = None) -> ExitOutcome:
     """Stop the servos the way the process ends (Ctrl-C: emergency stop; SIGTERM, SIGHUP,
     an error or the end: on_exit). Returns what was done and which servos confirmed it
     (twin.cli.endings.report_outcome words it)."""

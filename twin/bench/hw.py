@@ -46,10 +46,15 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 
 if TYPE_CHECKING:
+    from twin.animation.clip import Clip
+    from twin.animation.skeleton import Skeleton
+    from twin.hardware.arm_config import ArmConfig
     from twin.hardware.dxl.servo_bus import ServoBus
+    from twin.hardware.host import ArmHostClient
+    from twin.hardware.sim import SimBusProcess
 
 
-def _sim(config, baud: int, realtime: bool = False):
+def _sim(config: ArmConfig, baud: int, realtime: bool = False) -> SimBusProcess:
     from twin.hardware.sim import SimBusProcess
 
     models = {j.servo_id: j.model for j in config.joints}
@@ -65,7 +70,9 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _host(config, skeleton, device, baud, rate):
+def _host(
+    config: ArmConfig, skeleton: Skeleton, device: str, baud: int, rate: float
+) -> ArmHostClient:
     from twin.hardware.host import ArmHostClient
 
     return ArmHostClient(config, skeleton, port=device, baudrate=baud, rate_hz=rate)
@@ -78,7 +85,9 @@ def _fast_share(before: dict, after: dict) -> float:
     return fast / max(fast + plain, 1)
 
 
-def _drive_hz(config, skeleton, clip, baud: int, seconds: float) -> tuple[float, float, float]:
+def _drive_hz(
+    config: ArmConfig, skeleton: Skeleton, clip: Clip, baud: int, seconds: float
+) -> tuple[float, float, float]:
     """(cycles per second, host CPU µs per cycle, share of fast reads) at rate 0."""
     with _sim(config, baud) as sim:
         hw = _host(config, skeleton, sim.device, baud, 0)
@@ -87,6 +96,7 @@ def _drive_hz(config, skeleton, clip, baud: int, seconds: float) -> tuple[float,
             hw.play(clip)
             hw.set_mode("drive")
             time.sleep(0.5)  # warm up
+            assert hw._proc is not None, "a started host has its process"
             pid = hw._proc.pid
             c0, t0, cpu0, s0 = hw.cycles, time.perf_counter(), _cpu_s(pid), sim.call("stats")
             time.sleep(seconds)
@@ -99,7 +109,7 @@ def _drive_hz(config, skeleton, clip, baud: int, seconds: float) -> tuple[float,
     return n / (t1 - t0), (cpu1 - cpu0) / n * 1e6, _fast_share(s0, s1)
 
 
-def _bus_only_hz(config, baud: int, seconds: float) -> float:
+def _bus_only_hz(config: ArmConfig, baud: int, seconds: float) -> float:
     """Cycles per second of DynamixelBus alone: fixed goals written, positions read."""
     from twin.hardware.dxl.bus import DynamixelBus
 
@@ -149,11 +159,16 @@ def _plain_sdk(ids, baud: int, seconds: float) -> tuple[float, float]:
 
 
 def _with_render(
-    config, skeleton, clip, seconds: float, process: bool, realtime: str = "auto"
+    config: ArmConfig,
+    skeleton: Skeleton,
+    clip: Clip,
+    seconds: float,
+    process: bool,
+    realtime: str = "auto",
 ) -> dict[str, float]:
     """A 100 Hz drive while this process renders the arm as fast as it can."""
     from twin.app import build_scene
-    from twin.hardware.host import make_hardware
+    from twin.hardware.host import ArmHostClient, make_hardware
     from twin.render.headless import HeadlessRenderer
 
     scene = build_scene()
@@ -178,17 +193,17 @@ def _with_render(
             frames, t0 = 0, time.perf_counter()
             while time.perf_counter() - t0 < 0.3:  # warm up
                 renderer.render(scene.world)
-                if process:
+                if isinstance(hw, ArmHostClient):  # process=True: cycles come in by poll()
                     hw.poll()
             late.clear()
             c0, t0 = hw.cycles, time.perf_counter()
             while time.perf_counter() - t0 < seconds:
                 renderer.render(scene.world)  # update (animation, transforms) + draw + read
-                if process:
+                if isinstance(hw, ArmHostClient):
                     hw.poll()
                 frames += 1
             c1, t1 = hw.cycles, time.perf_counter()
-            if process:
+            if isinstance(hw, ArmHostClient):
                 hw.poll()
             if hw.state != "running":
                 raise RuntimeError(f"the drive loop stopped: {hw.fault}")
@@ -203,7 +218,7 @@ def _with_render(
     }
 
 
-def _estop_ms(config, skeleton, clip, repeats: int) -> float:
+def _estop_ms(config: ArmConfig, skeleton: Skeleton, clip: Clip, repeats: int) -> float:
     times = []
     with _sim(config, 1_000_000) as sim:
         hw = _host(config, skeleton, sim.device, 1_000_000, 100)
@@ -224,7 +239,9 @@ def _estop_ms(config, skeleton, clip, repeats: int) -> float:
     return statistics.median(times) * 1e3
 
 
-def _goal_compute_us(config, skeleton, clip, joint_value_clips: bool, cycles: int) -> float:
+def _goal_compute_us(
+    config: ArmConfig, skeleton: Skeleton, clip: Clip, joint_value_clips: bool, cycles: int
+) -> float:
     """CPU µs per call of the controller's goal computation, 1 ms cycles at rate 0 (the
     computation touches no bus: there is none)."""
     from twin.hardware.drive.controller import DriveController

@@ -21,8 +21,13 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from twin.animation.skeleton import Skeleton
 
 P99_LIMIT_MS = 20.0
 STEPS = (1, 2, 5, 10, 20, 30, 40, 50)
@@ -35,7 +40,13 @@ def _free_port() -> int:
 
 
 class _Mirror:
-    def __init__(self, endpoint: str, skeleton, names_index, lock):
+    def __init__(
+        self,
+        endpoint: str,
+        skeleton: Skeleton,
+        names_index: Callable[[Sequence[str]], np.ndarray],
+        lock: threading.Lock,
+    ):
         from twin.net import rmw, topics
         from twin.net.node import RosNode, open_session
 

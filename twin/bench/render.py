@@ -24,13 +24,17 @@ from __future__ import annotations
 
 import statistics
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from twin.ecs import World
 
 SIZE = (1280, 720)
 
 
-def _timed_frames(world, ctx, frames: int, warmup: int = 2, dt: float = 1 / 60):
+def _timed_frames(world: World, ctx, frames: int, warmup: int = 2, dt: float = 1 / 60):
     """(median CPU seconds of world.update, median seconds of update + glFinish)."""
     cpu, full = [], []
     for i in range(warmup + frames):

@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from twin.app import HardwareHook, hardware_hook
+from twin.assets.model import Model
 from twin.cli.checks import baud_rate, integer
 from twin.cli.endings import report_outcome
 from twin.errors import TwinError
@@ -42,7 +43,7 @@ def add_model_arguments(p, help: str | None = None) -> None:
     add_package_path_argument(p)
 
 
-def model_path(args: argparse.Namespace, config=None) -> Path | None:
+def model_path(args: argparse.Namespace, config: ArmConfig | None = None) -> Path | None:
     """--model, else the config's model, else None (the bundled arm)."""
     given = getattr(args, "model", None)
     if given:
@@ -50,7 +51,11 @@ def model_path(args: argparse.Namespace, config=None) -> Path | None:
     return getattr(config, "model", None) if config is not None else None
 
 
-def load_model_arg(path, args: argparse.Namespace | None = None, packages=None):
+def load_model_arg(
+    path: str | Path | None,
+    args: argparse.Namespace | None = None,
+    packages: dict[str, Path] | None = None,
+) -> Model:
     """load_model(path) with packages ({NAME: folder}) and args' --package-path (which
     wins)."""
     from twin.assets import load_model
@@ -61,7 +66,7 @@ def load_model_arg(path, args: argparse.Namespace | None = None, packages=None):
     return load_model(path, package_paths=paths)
 
 
-def load_model_for(args: argparse.Namespace, config=None):
+def load_model_for(args: argparse.Namespace, config: ArmConfig | None = None) -> Model:
     """The model a command uses (see model_path), with the config's [package_paths]
     and --package-path."""
     packages = getattr(config, "package_paths", None) if config is not None else None
@@ -99,7 +104,7 @@ def add_bus_arguments(p: argparse.ArgumentParser, streams: bool = True) -> None:
         )
 
 
-def load_bus_config(args) -> ArmConfig:
+def load_bus_config(args: argparse.Namespace) -> ArmConfig:
     """The config of --config, with --realtime where given."""
     config = load_config(args.config)
     realtime = getattr(args, "realtime", None)
@@ -107,7 +112,7 @@ def load_bus_config(args) -> ArmConfig:
 
 
 @contextlib.contextmanager
-def serial_port(args, config: ArmConfig) -> Iterator[tuple[str, int]]:
+def serial_port(args: argparse.Namespace, config: ArmConfig) -> Iterator[tuple[str, int]]:
     """(device, baud rate) for args: the given port, the config's, or a started simulator."""
     baud = args.baud or config.baudrate
     if not getattr(args, "sim", False):
@@ -144,19 +149,17 @@ def add_net_arguments(p, listen: bool) -> None:
             "repeatable. A network address needs --zenoh-config with authentication and "
             "access control, or --insecure",
         )
-    g.add_argument(
-        "--domain",
-        type=integer(0, 232),
-        default=0,
-        metavar="N",
-        help="ROS domain id, the first chunk of every key (default 0)",
+    _add_domain_arguments(
+        g,
+        domain="ROS domain id, the first chunk of every key (default 0)",
+        config="a Zenoh config (JSON5) with TLS, user/password and access_control settings",
     )
-    g.add_argument(
-        "--zenoh-config",
-        type=Path,
-        metavar="FILE",
-        help="a Zenoh config (JSON5) with TLS, user/password and access_control settings",
-    )
+
+
+def _add_domain_arguments(p, domain: str, config: str) -> None:
+    """--domain and --zenoh-config, with the help a host's or a peer's command gives."""
+    p.add_argument("--domain", type=integer(0, 232), default=0, metavar="N", help=domain)
+    p.add_argument("--zenoh-config", type=Path, metavar="FILE", help=config)
 
 
 def add_connect_argument(p) -> None:
@@ -167,18 +170,14 @@ def add_connect_argument(p) -> None:
         help="the arm served by `twin serve` at this Zenoh endpoint (e.g. "
         "tcp/192.168.1.20:7447) instead of a local port",
     )
-    p.add_argument(
-        "--domain", type=integer(0, 232), default=0, metavar="N", help="ROS domain id (default 0)"
-    )
-    p.add_argument(
-        "--zenoh-config",
-        type=Path,
-        metavar="FILE",
-        help="a Zenoh config (JSON5) with the credentials the host asks for",
+    _add_domain_arguments(
+        p,
+        domain="ROS domain id (default 0)",
+        config="a Zenoh config (JSON5) with the credentials the host asks for",
     )
 
 
-def check_connect(args) -> list[str]:
+def check_connect(args: argparse.Namespace) -> list[str]:
     from twin.net.node import check_endpoint
 
     if args.sim or args.port:
@@ -186,7 +185,7 @@ def check_connect(args) -> list[str]:
     return [check_endpoint(args.connect, "--connect")]
 
 
-def model_from_args(args, config=None):
+def model_from_args(args: argparse.Namespace, config: ArmConfig | None = None) -> Model:
     """The Model of --model (with --package-path), else of the model the config names
     (config, or the file --config gives), else the bundled arm."""
 
@@ -204,7 +203,7 @@ def add_hardware_arguments(group) -> None:
 
 
 @contextlib.contextmanager
-def hardware_from_args(args, mode: str | None) -> Iterator[HardwareHook | None]:
+def hardware_from_args(args: argparse.Namespace, mode: str | None) -> Iterator[HardwareHook | None]:
     """The hook for args' --config, --port / --sim and --baud (a simulated bus is
     started for --sim and closed on exit), or None when mode is None."""
     if mode is None:

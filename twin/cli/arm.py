@@ -12,9 +12,11 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from twin.animation.clip import Clip
 from twin.cli.args import (
     add_bus_arguments,
     add_connect_argument,
@@ -27,12 +29,24 @@ from twin.cli.checks import number, seconds
 from twin.cli.endings import confirmed_exit_status, exit_words, interrupted
 from twin.cli.record import run_record
 from twin.cli.remote import run_remote_drive, run_remote_mirror
-from twin.cli.streaming import arm_skeleton, format_values, stream, world_with_rig
+from twin.cli.streaming import (
+    arm_skeleton,
+    bound_joint_map,
+    format_values,
+    stream,
+    world_with_rig,
+)
 from twin.errors import ConfigError, HardwareError
 from twin.exit_guard import note
 from twin.hardware.config import (
+    ArmConfig,
     load_config,
 )
+
+if TYPE_CHECKING:
+    from twin.app import LocalArm
+    from twin.hardware.drive.joint_map import JointMap
+    from twin.hardware.dxl.bus import DynamixelBus
 
 # ---------------------------------------------------------------------- registration
 
@@ -175,7 +189,7 @@ def _parse_ids(text: str) -> list[int]:
     return sorted(ids)
 
 
-def _bus(config, device, baud):
+def _bus(config: ArmConfig, device: str, baud: int) -> DynamixelBus:
     from twin.hardware.dxl.bus import DynamixelBus
 
     return DynamixelBus(
@@ -183,7 +197,7 @@ def _bus(config, device, baud):
     )
 
 
-def _scan_all_rates(args, config, ids) -> int:
+def _scan_all_rates(args: argparse.Namespace, config: ArmConfig, ids: list[int] | None) -> int:
     from twin.hardware.dxl.control_table import BAUD_RATES
 
     rows = []
@@ -216,7 +230,7 @@ def _scan_all_rates(args, config, ids) -> int:
     return 0
 
 
-def run_scan(args) -> int:
+def run_scan(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     ids = _parse_ids(args.ids) if args.ids else None
     if getattr(args, "all_rates", False):
@@ -253,7 +267,7 @@ def run_scan(args) -> int:
     return 0
 
 
-def run_drive(args) -> int:
+def run_drive(args: argparse.Namespace) -> int:
     from twin.animation.clipfile import load_clip
     from twin.animation.sampler import sampler_for
 
@@ -264,7 +278,7 @@ def run_drive(args) -> int:
 
         if args.clip is not None:
             raise HardwareError("give --clip or --from-mcap, not both")
-        kinds = dict(zip(skeleton.joint_names, skeleton.joint_types, strict=True))
+        kinds: dict[str, str] = dict(zip(skeleton.joint_names, skeleton.joint_types, strict=True))
         clip = clip_from_mcap(args.from_mcap, kinds)
     else:
         clip = load_clip(args.clip)
@@ -279,7 +293,7 @@ def run_drive(args) -> int:
         raise HardwareError("--rate must be ≥ 0 (0 = as fast as possible)")
     world, _ = world_with_rig(skeleton, clip)
 
-    def banner(hw) -> str:
+    def banner(hw: LocalArm) -> str:
         rate = "as fast as possible" if hw.rate_hz == 0 else f"{hw.rate_hz:g} Hz"
         return f"driving {clip.name!r} on {hw.bus.where()} at {rate}; Ctrl-C stops"
 
@@ -288,7 +302,7 @@ def run_drive(args) -> int:
     # the goals are the clip limited; this measures the arm against the clip itself
     against_clip = ClipTracking(clip, joint_map)
 
-    def drive_status(hw) -> str:
+    def drive_status(hw: LocalArm) -> str:
         line = _drive_status(hw)
         return f"{line}, {against_clip.words()}" if clamped and against_clip.cycles else line
 
@@ -302,7 +316,9 @@ def run_drive(args) -> int:
     return confirmed_exit_status(hw, status)
 
 
-def _check_clip_limits(clip, args, config, jm) -> bool:
+def _check_clip_limits(
+    clip: Clip, args: argparse.Namespace, config: ArmConfig, jm: JointMap
+) -> bool:
     """A key outside its joint's limits (the wrong unit, a typo) is an error: driven, it
     would be clamped without a word. --clamp drives it clamped, with a warning (True).
     jm: the JointMap of config on the clip's skeleton."""
@@ -322,7 +338,7 @@ def _check_clip_limits(clip, args, config, jm) -> bool:
     return True
 
 
-def _driven_words(hw, asked: float | None) -> str:
+def _driven_words(hw: LocalArm, asked: float | None) -> str:
     """How long and how fast the servos were actually driven (answered cycles only)."""
     if not hw.good_cycles:
         return "no cycle was answered by every servo"
@@ -337,7 +353,7 @@ def _driven_words(hw, asked: float | None) -> str:
     return words + ")"
 
 
-def _drive_status(hw) -> str:
+def _drive_status(hw: LocalArm) -> str:
     err = np.abs(hw.tracking_error_deg)
     worst = int(np.nanargmax(err)) if np.any(np.isfinite(err)) else 0
     return (
@@ -346,21 +362,21 @@ def _drive_status(hw) -> str:
     )
 
 
-def _mirror_status(hw) -> str:
+def _mirror_status(hw: LocalArm) -> str:
     values = hw.measured_values
     if values is None:
         return "no reading yet"
-    return format_values(hw.joint_names, hw.joint_map.types, values)
+    return format_values(hw.joint_names, bound_joint_map(hw).types, values)
 
 
-def run_mirror(args) -> int:
+def run_mirror(args: argparse.Namespace) -> int:
     if args.connect:
         return run_remote_mirror(args)
     config = load_bus_config(args)
     skeleton = arm_skeleton(args, config)
     world, _ = world_with_rig(skeleton)
 
-    def banner(hw) -> str:
+    def banner(hw: LocalArm) -> str:
         return f"mirroring {hw.bus.where()} (torque off: move the arm by hand)"
 
     status, hw = stream(args, config, world, "mirror", banner, _mirror_status)

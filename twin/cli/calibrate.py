@@ -3,9 +3,11 @@ in the config."""
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -15,14 +17,17 @@ from twin.cli.streaming import arm_skeleton, arm_system
 from twin.errors import HardwareError
 from twin.hardware.config import limits_that_fit, load_config, save_zero_offsets
 
+if TYPE_CHECKING:
+    from twin.app import LocalArm
 
-def _fresh_positions(hw, timeout_s: float = 10.0) -> np.ndarray:
+
+def _fresh_positions(hw: LocalArm, timeout_s: float = 10.0) -> np.ndarray:
     """Present ticks of a mirror cycle that began after this call and that every servo
     answered; HardwareError naming the fault, or the servos that did not answer."""
     start = hw.cycles
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        if hw.state not in ("running", "hold"):
+        if not hw.state.streaming:
             raise HardwareError(f"calibrate: {hw.fault or 'the bus loop stopped'}")
         if hw.cycles > start + 1 and np.all(hw.present_ok):
             return np.array(hw.present_ticks, dtype=np.int64)
@@ -34,7 +39,7 @@ def _fresh_positions(hw, timeout_s: float = 10.0) -> np.ndarray:
     )
 
 
-def run_calibrate(args) -> int:
+def run_calibrate(args: argparse.Namespace) -> int:
     from twin.recovery import check_writable
 
     config = load_config(args.config)

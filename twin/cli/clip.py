@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 
 import numpy as np
@@ -46,7 +47,7 @@ def _fmt_values(track) -> str:
     return "; ".join(parts)
 
 
-def run_show(args) -> int:
+def run_show(args: argparse.Namespace) -> int:
     path = args.file or default_clip_path()
     clip = load_clip(path)
     keys = clip.keyframe_times()

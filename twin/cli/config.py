@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -54,7 +55,7 @@ def register(sub) -> None:
     init.set_defaults(func=run_init)
 
 
-def run_init(args) -> int:
+def run_init(args: argparse.Namespace) -> int:
     model = load_model_arg(args.model, args)
     ids = parse_ids(args.ids)
     only = [n.strip() for n in args.joints.split(",") if n.strip()] if args.joints else None

@@ -11,15 +11,20 @@ viewer instead, driving and mirroring live."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import sys
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from twin.animation.clip import Clip
+from twin.animation.skeleton import Skeleton
+from twin.assets.model import Model
 from twin.cli.demo_report import (
     DemoReport,
     Recording,
@@ -28,8 +33,14 @@ from twin.cli.demo_report import (
     write_outputs,
 )
 from twin.cli.endings import exit_words, report_outcome
+from twin.cli.streaming import bound_joint_map
+from twin.ecs import World
 from twin.errors import TwinError
 from twin.fileio import atomic_write_text
+from twin.hardware.arm_config import ArmConfig
+
+if TYPE_CHECKING:
+    from twin.app import LocalArm
 
 
 def display_available() -> bool:
@@ -140,7 +151,16 @@ def run_demo(
     return report
 
 
-def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
+def _drive(
+    model: Model,
+    clip: Clip,
+    config: ArmConfig,
+    device: str,
+    baud: int | None,
+    duration: float,
+    fps: float,
+    rate_hz: float | None,
+) -> tuple[Recording, dict]:
     """Run the ECS (animation + hardware + transforms) in real time; record."""
     from twin.animation import AnimationPlayer
     from twin.app import attach_hardware, build_scene, stop_hardware
@@ -175,7 +195,7 @@ def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
         on_cycle=on_cycle,
         report_stop=report_outcome,
     )
-    rec.joint_kinds = list(hw.joint_map.types)
+    rec.joint_kinds = list(bound_joint_map(hw).types)
     try:
         _move_to_start(world, hw, model.skeleton, clip)
         player.play()
@@ -222,13 +242,16 @@ def _drive(model, clip, config, device, baud, duration, fps, rate_hz):
     return rec, summary
 
 
-def _move_to_start(world, hw, skeleton, clip, timeout: float = 5.0) -> None:
+def _move_to_start(
+    world: World, hw: LocalArm, skeleton: Skeleton, clip: Clip, timeout: float = 5.0
+) -> None:
     """Ramp the arm to the clip's first pose (velocity-limited) before playing, so the
     measurement starts on the clip, not on the way to it."""
     from twin.animation import ClipSampler
 
-    target = hw.joint_map.joint_values(ClipSampler(clip, skeleton).sample(0.0))
-    tolerance = np.where(hw.joint_map.revolute, np.radians(0.5), 0.0005)
+    joint_map = bound_joint_map(hw)
+    target = joint_map.joint_values(ClipSampler(clip, skeleton).sample(0.0))
+    tolerance = np.where(joint_map.revolute, np.radians(0.5), 0.0005)
     _status("moving to the clip's first pose")
     start = last = time.perf_counter()
     while time.perf_counter() - start < timeout:
@@ -323,7 +346,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     problem = None if args.headless else display_problem()
     if args.window and problem is not None:
         raise TwinError(f"--window: cannot open a window: {problem}; use --headless for files")
@@ -347,7 +370,7 @@ def run(args) -> int:
     return 0 if report.fault is None and "NOT confirmed" not in report.on_exit else 1
 
 
-def _run_window(args) -> int:
+def _run_window(args: argparse.Namespace) -> int:
     from twin.cli.main import main
 
     argv = ["view", "--mode", "drive"]

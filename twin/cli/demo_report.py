@@ -10,8 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.animation.clip import Clip
 from twin.animation.units import display_unit, to_display
+from twin.assets.model import Model
 from twin.cli.streaming import SLOW_RATE
+from twin.hardware.arm_config import ArmConfig
 
 
 @dataclass
@@ -113,7 +116,7 @@ def tracking_errors(rec: Recording, commanded: np.ndarray) -> list[JointError]:
     return errors
 
 
-def commanded_values(model, clip, config, rec: Recording) -> np.ndarray:
+def commanded_values(model: Model, clip: Clip, config: ArmConfig, rec: Recording) -> np.ndarray:
     """Joint values of the clip at each recorded cycle's clip time (one vectorised call)."""
     from twin.animation import ClipSampler
     from twin.hardware.drive.joint_map import JointMap
@@ -122,7 +125,9 @@ def commanded_values(model, clip, config, rec: Recording) -> np.ndarray:
     return JointMap(model.skeleton, config).joint_values(poses)
 
 
-def write_outputs(model, clip, rec: Recording, out_dir: Path, size, fps) -> dict[str, str]:
+def write_outputs(
+    model: Model, clip: Clip, rec: Recording, out_dir: Path, size, fps
+) -> dict[str, str]:
     from PIL import Image, ImageDraw
 
     from twin.animation import ClipSampler

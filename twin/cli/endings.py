@@ -3,10 +3,18 @@ signals as an emergency stop or on_exit."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from twin.errors import TwinError
 from twin.exit_guard import describe, exit_status, is_emergency_stop, note
+from twin.hardware.arm_config import ArmConfig
 from twin.hardware.config import OnExit
 from twin.hardware.drive.exit_policy import ExitKind, ExitOutcome, end_hardware
+from twin.hardware.handle import ArmHandle
+
+if TYPE_CHECKING:
+    from twin.app import LocalArm
+    from twin.hardware.dxl.bus import DynamixelBus
 
 
 def _servo_list(ids) -> str:
@@ -25,7 +33,7 @@ def report_exit(action: str, ids, unconfirmed, servo) -> None:
         )
 
 
-def stop_servos(hw, exc: BaseException | None = None) -> list[int] | None:
+def stop_servos(hw: ArmHandle, exc: BaseException | None = None) -> list[int] | None:
     """End a HardwareSystem as the process ends, and say whether every servo confirmed it.
 
     exc is what ends it: Ctrl-C is an emergency stop (torque off, whatever on_exit says,
@@ -46,10 +54,16 @@ def report_outcome(outcome: ExitOutcome) -> None:
     report_exit(f"{what}: {outcome.action}", outcome.servo_ids, outcome.unconfirmed, outcome.servo)
 
 
-def interrupted(exc: KeyboardInterrupt, config, hw=None, bus=None) -> int:
+def interrupted(
+    exc: KeyboardInterrupt,
+    config: ArmConfig,
+    hw: ArmHandle | None = None,
+    bus: DynamixelBus | None = None,
+) -> int:
     """Ctrl-C: an emergency stop (torque off on every servo, whatever on_exit says).
     SIGTERM / SIGHUP: the config's on_exit (torque off, or brake and hold). Reports
-    which servos confirmed it; returns 128 + the signal (130 for Ctrl-C)."""
+    which servos confirmed it; returns 128 + the signal (130 for Ctrl-C). hw: the arm
+    to stop; without one, bus: the servo bus to turn torque off on."""
     emergency = is_emergency_stop(exc)
     if not emergency:
         note(f"\ntwin: {describe(exc)}")
@@ -57,6 +71,7 @@ def interrupted(exc: KeyboardInterrupt, config, hw=None, bus=None) -> int:
         if stop_servos(hw, exc) is None:
             note("the servos were not driven: left as they were")
     elif emergency or config.on_exit == OnExit.TORQUE_OFF:
+        assert bus is not None  # a caller without an arm hands over its bus
         try:
             unconfirmed = bus.torque_off_all()
         except TwinError:
@@ -68,7 +83,7 @@ def interrupted(exc: KeyboardInterrupt, config, hw=None, bus=None) -> int:
     return exit_status(exc)
 
 
-def exit_words(hw) -> str:
+def exit_words(hw: LocalArm) -> str:
     """What on_exit did and whether every servo confirmed it."""
     unconfirmed, n = hw.exit_unconfirmed, len(hw.config.servo_ids)
     if unconfirmed is None:
@@ -78,7 +93,7 @@ def exit_words(hw) -> str:
     return f"{hw.exit_action}, confirmed by every servo"
 
 
-def confirmed_exit_status(hw, status: int) -> int:
+def confirmed_exit_status(hw: LocalArm, status: int) -> int:
     """status, or 1 (with a warning naming them) when servos did not confirm on_exit."""
     if hw.exit_unconfirmed:
         report_exit(f"on_exit: {hw.exit_action}", hw.config.servo_ids, hw.exit_unconfirmed,

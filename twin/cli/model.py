@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -232,7 +233,7 @@ def model_report(model: Model) -> list[str]:
     return lines
 
 
-def run_show(args) -> int:
+def run_show(args: argparse.Namespace) -> int:
 
     model = load_model_arg(args.file, args)
     print("\n".join(model_report(model)))

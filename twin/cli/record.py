@@ -2,21 +2,27 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from twin.cli.args import load_bus_config, serial_port
 from twin.cli.endings import interrupted
 from twin.cli.remote import run_mcap_record
-from twin.cli.streaming import arm_skeleton, arm_system, format_values
+from twin.cli.streaming import arm_skeleton, arm_system, bound_joint_map, format_values
 from twin.errors import HardwareError, TwinError
 from twin.exit_guard import describe, note
+from twin.hardware.drive.states import DriveState
+
+if TYPE_CHECKING:
+    from twin.app import LocalArm
 
 
-def run_record(args) -> int:
+def run_record(args: argparse.Namespace) -> int:
     from twin.recovery import check_writable
 
     if args.mcap is not None:
@@ -46,18 +52,19 @@ def run_record(args) -> int:
                     break
                 seen = hw.cycles
                 deadline = time.monotonic() + 2.0
-                while hw.cycles < seen + 2 and hw.state == "running":
+                while hw.cycles < seen + 2 and hw.state is DriveState.RUNNING:
                     if time.monotonic() > deadline:
                         raise HardwareError(f"{hw.bus.where()}: no fresh reading from the servos")
                     time.sleep(0.001)
-                if hw.state != "running":
+                if hw.state is not DriveState.RUNNING:
                     raise HardwareError(hw.fault or f"bus state {hw.state}")
                 values = hw.measured_values
+                assert values is not None  # the servos just answered two cycles
                 keys.append(values)
                 t = (len(keys) - 1) * args.spacing
                 print(
                     f"keyframe {len(keys)} at {t:g} s: "
-                    + format_values(hw.joint_names, hw.joint_map.types, values),
+                    + format_values(hw.joint_names, bound_joint_map(hw).types, values),
                     flush=True,
                 )
         except KeyboardInterrupt as exc:
@@ -80,7 +87,9 @@ def run_record(args) -> int:
     return 0
 
 
-def _recorded_clip_text(args, hw, keys) -> tuple[str, float]:
+def _recorded_clip_text(
+    args: argparse.Namespace, hw: LocalArm, keys: list[np.ndarray]
+) -> tuple[str, float]:
     """The clip file text of the keyframes captured, and its duration."""
     import json
 
@@ -90,14 +99,16 @@ def _recorded_clip_text(args, hw, keys) -> tuple[str, float]:
     values = np.array(keys)
     times = np.arange(len(keys)) * args.spacing
     tracks = {}
-    for k, (name, kind) in enumerate(zip(hw.joint_names, hw.joint_map.types, strict=True)):
+    for k, (name, kind) in enumerate(zip(hw.joint_names, bound_joint_map(hw).types, strict=True)):
         tracks[name] = Track(times, values=values[:, k], value_kind=ValueKind.of(kind))
     text = dumps_clip(Clip(args.name or args.out.stem, tracks, Interpolation.SLERP))
     clip_from_dict(json.loads(text), args.out)  # never write what could not be read back
     return text, float(times[-1])
 
 
-def _recover_keyframes(args, hw, keys, why: str) -> None:
+def _recover_keyframes(
+    args: argparse.Namespace, hw: LocalArm, keys: list[np.ndarray], why: str
+) -> None:
     """A recording cut short keeps its keyframes: in a recovery file, said where."""
     from twin.recovery import write_recovery
 

@@ -7,16 +7,26 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from twin.animation.clip import Clip
+from twin.animation.skeleton import Skeleton
 from twin.cli.args import check_connect, load_model_for, serial_port
+from twin.ecs import Entity, World
 
 if TYPE_CHECKING:
     from twin.app import ModelScene
+    from twin.net.recording import McapRecorder
     from twin.net.remote import RemoteArm
 
 
-def open_remote(args: argparse.Namespace, role: str, skeleton=None, rig=None) -> RemoteArm:
+def open_remote(
+    args: argparse.Namespace,
+    role: str,
+    skeleton: Skeleton | None = None,
+    rig: Entity | None = None,
+) -> RemoteArm:
     from twin.net.remote import RemoteArm
 
     remote = RemoteArm(
@@ -31,7 +41,9 @@ def open_remote(args: argparse.Namespace, role: str, skeleton=None, rig=None) ->
     return remote
 
 
-def _remote_loop(args, remote, world, status) -> int:
+def _remote_loop(
+    args: argparse.Namespace, remote: RemoteArm, world: World | None, status: Callable[[], str]
+) -> int:
     t0 = last = shown = time.monotonic()
     while True:
         time.sleep(1 / 30)
@@ -71,7 +83,7 @@ def _values_line(remote: RemoteArm, json_lines: bool = False) -> str:
     )
 
 
-def run_remote_mirror(args) -> int:
+def run_remote_mirror(args: argparse.Namespace) -> int:
     remote = open_remote(args, "mirror")
     json_lines = getattr(args, "json", False)
     try:
@@ -87,7 +99,7 @@ def run_remote_mirror(args) -> int:
         remote.stop()
 
 
-def run_remote_drive(args, clip) -> int:
+def run_remote_drive(args: argparse.Namespace, clip: Clip) -> int:
     remote = open_remote(args, "drive")
     try:
         remote.claim(recover=getattr(args, "recover", False))
@@ -133,7 +145,7 @@ def remote_hook(args: argparse.Namespace, mode: str) -> RemoteHook:
     return RemoteHook(args, mode)
 
 
-def run_mcap_record(args) -> int:
+def run_mcap_record(args: argparse.Namespace) -> int:
     """`twin record --mcap FILE`: joint states as ROS 2 messages until --duration or Ctrl-C
     (either way the file is finished and kept)."""
     from twin.net.recording import McapRecorder
@@ -153,13 +165,13 @@ def run_mcap_record(args) -> int:
     return 0
 
 
-def _wait(args) -> None:
+def _wait(args: argparse.Namespace) -> None:
     t0 = time.monotonic()
     while args.duration is None or time.monotonic() - t0 < args.duration:
         time.sleep(0.05)
 
 
-def _record_remote(args, rec) -> None:
+def _record_remote(args: argparse.Namespace, rec: McapRecorder) -> None:
     from twin.net import topics
     from twin.net.node import RosNode, open_session
 
@@ -180,7 +192,7 @@ def _record_remote(args, rec) -> None:
         session.close()
 
 
-def _record_local(args, rec) -> None:
+def _record_local(args: argparse.Namespace, rec: McapRecorder) -> None:
     from twin.hardware.config import load_config
     from twin.hardware.ecs_adapter import HardwareSystem
     from twin.net import rmw, topics

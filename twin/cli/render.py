@@ -3,6 +3,7 @@ animations without a display)."""
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -24,7 +25,7 @@ from twin.cli.scene_args import (
     warn_outside_limits,
 )
 from twin.cli.view import run_view
-from twin.errors import ConfigError, RenderError
+from twin.errors import ConfigError
 
 MAX_FRAMES = 10_000  # a GIF is assembled in memory: one byte a pixel a frame
 
@@ -165,7 +166,7 @@ def register(sub) -> None:
 # ---------------------------------------------------------------------- helpers
 
 
-def run_render(args) -> int:
+def run_render(args: argparse.Namespace) -> int:
     from twin.app import build_scene
     from twin.render.components import RenderSettings, ShadeMode
     from twin.render.headless import HeadlessRenderer
@@ -223,4 +224,4 @@ def run_render(args) -> int:
     return 0
 
 
-__all__ = ["parse_pose", "parse_size", "register", "run_render", "run_view", "RenderError"]
+__all__ = ["register", "run_render"]

@@ -7,11 +7,16 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from twin.animation.skeleton import Pose, Skeleton
 from twin.cli.args import add_model_arguments
 from twin.errors import ConfigError
+
+if TYPE_CHECKING:
+    from twin.app import ModelScene
 
 
 def parse_size(text: str, largest: int = 8192) -> tuple[int, int]:
@@ -129,7 +134,7 @@ def add_camera_arguments(p) -> None:
     g.add_argument("--distance", type=positive, metavar="M", help="orbit distance")
 
 
-def parse_pose(text: str, skeleton):
+def parse_pose(text: str, skeleton: Skeleton) -> Pose:
     """--pose text → a Pose of skeleton (unlisted joints at rest).
 
     JOINT=V for a joint with an axis: degrees about a revolute joint's axis,
@@ -202,11 +207,12 @@ def parse_pose(text: str, skeleton):
     return pose
 
 
-def apply_camera(args, scene, aspect: float) -> None:
+def apply_camera(args: argparse.Namespace, scene: ModelScene, aspect: float) -> None:
     from twin.render.camera import clip_planes, frame_camera
     from twin.render.scene import scene_bounds
     from twin.scene import Camera
 
+    assert scene.camera is not None  # build_scene gives every scene its camera
     cam = scene.world.get(scene.camera, Camera)
     cam.fovy = math.radians(args.fov)
     lo, hi = scene.framing if scene.framing is not None else scene_bounds(scene.world)
@@ -241,7 +247,7 @@ def apply_camera(args, scene, aspect: float) -> None:
     clip_planes(cam, lo, hi)
 
 
-def warn_outside_limits(scene, args) -> None:
+def warn_outside_limits(scene: ModelScene, args: argparse.Namespace) -> None:
     """A clip key or --pose value outside the model's joint limits renders as given, with a
     warning naming it (the wrong unit, a typo): the picture would not show the cause."""
     from twin.animation import AnimationPlayer

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from twin.cli.checks import baud_rate, integer, number, seconds
@@ -97,7 +98,7 @@ def _parse_ids(text: str) -> list[int]:
     return ids
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     kwargs = {"seed": args.seed}
     if args.return_delay is not None:
         kwargs["return_delay"] = args.return_delay

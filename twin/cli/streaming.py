@@ -4,17 +4,27 @@ Ctrl-C (what drive, mirror, record and calibrate share)."""
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
+from twin.animation.clip import Clip
+from twin.animation.skeleton import Skeleton
 from twin.animation.units import format_value
 from twin.cli.args import load_model_for, serial_port
 from twin.cli.endings import interrupted
+from twin.ecs import Entity, World
 from twin.exit_guard import note
 from twin.hardware.config import ArmConfig
 
+if TYPE_CHECKING:
+    from twin.app import LocalArm
+    from twin.hardware.drive.joint_map import JointMap
 
-def arm_skeleton(args, config: ArmConfig):
+
+def arm_skeleton(args: argparse.Namespace, config: ArmConfig) -> Skeleton:
     """The skeleton of --model, else of the config's model, else of the bundled arm."""
 
     return load_model_for(args, config).skeleton
@@ -27,9 +37,15 @@ def format_values(names, types, values) -> str:
     )
 
 
-def world_with_rig(skeleton, clip=None):
+def bound_joint_map(hw: LocalArm) -> JointMap:
+    """The arm's joint map (config joints to skeleton joints, with their types)."""
+    bound = hw.joint_map
+    assert bound is not None  # bound to the rig's skeleton when the arm started
+    return bound
+
+
+def world_with_rig(skeleton: Skeleton, clip: Clip | None = None) -> tuple[World, Entity]:
     from twin.animation.player import AnimationPlayer
-    from twin.ecs import World
     from twin.scene import AnimationSystem, Rig
 
     world = World()
@@ -41,14 +57,28 @@ def world_with_rig(skeleton, clip=None):
     return world, arm
 
 
-def arm_system(config, device, baud, rate=None, skeleton=None):
+def arm_system(
+    config: ArmConfig,
+    device: str,
+    baud: int,
+    rate: float | None = None,
+    skeleton: Skeleton | None = None,
+) -> LocalArm:
     """The arm's bus loop, in an arm host process of its own (twin.hardware.host)."""
     from twin.hardware.host import make_hardware
 
     return make_hardware(config, skeleton, port=device, baudrate=baud, rate_hz=rate)
 
 
-def stream(args, config, world, mode, banner, status, on_cycle=None):
+def stream(
+    args: argparse.Namespace,
+    config: ArmConfig,
+    world: World,
+    mode: str,
+    banner: Callable[[LocalArm], str],
+    status: Callable[[LocalArm], str],
+    on_cycle=None,
+) -> tuple[int, LocalArm]:
     """A HardwareSystem on world's rig in mode, frames until --duration, a fault (status 1)
     or Ctrl-C (an emergency stop, 130), then stopped (on_exit). Returns (status, system).
     on_cycle(cycle) sees every finished cycle (in the caller's thread with an arm host)."""
@@ -72,7 +102,9 @@ def stream(args, config, world, mode, banner, status, on_cycle=None):
 SLOW_RATE = 0.8  # a bus loop below this share of its target rate is warned about
 
 
-def frame_loop(args, hw, world, status) -> int:
+def frame_loop(
+    args: argparse.Namespace, hw: LocalArm, world: World, status: Callable[[LocalArm], str]
+) -> int:
     """Frames at ~30 Hz (the bus thread runs at its own rate); a status line twice a second;
     one warning if the bus loop runs far below its target rate."""
     t0 = last = time.perf_counter()

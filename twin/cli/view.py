@@ -3,16 +3,21 @@ when a bus or a served arm is given."""
 
 from __future__ import annotations
 
+import argparse
 import signal
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from twin.cli.args import hardware_from_args, model_from_args
 from twin.cli.endings import report_outcome
 from twin.cli.remote import remote_hook
 from twin.errors import ConfigError
 
+if TYPE_CHECKING:
+    from twin.app import HardwareHook
 
-def run_view(args) -> int:
+
+def run_view(args: argparse.Namespace) -> int:
 
     if args.model_file:
         if args.model and args.model != args.model_file:
@@ -26,7 +31,7 @@ def run_view(args) -> int:
         return _view(args, hook)
 
 
-def _view(args, hardware=None) -> int:
+def _view(args: argparse.Namespace, hardware: HardwareHook | None = None) -> int:
     from twin.app import build_scene, stop_hardware
     from twin.exit_guard import Terminated
     from twin.render.components import RenderSettings
@@ -50,7 +55,7 @@ def _view(args, hardware=None) -> int:
             framing=scene.framing,
             clips=scene.model.clips,
             settings=RenderSettings(floor=not args.no_floor),
-            title="twin view" + (f": {mode} {hardware.device}" if hw else ""),
+            title="twin view" + (f": {mode} {hardware.device}" if hw and hardware else ""),
         )
         viewer.controller.hardware = hw
         if hw is not None:

@@ -14,11 +14,15 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from twin.animation.skeleton import JointType
 from twin.errors import ConfigError
 from twin.hardware.config import POSITION_RANGE, parse_config
 from twin.hardware.dxl import control_table as ct
+
+if TYPE_CHECKING:
+    from twin.assets.model import Model
 
 #: Estimated servo radians per metre of a prismatic joint's slide: a 15 mm pinion
 #: radius (ROBOTIS's OpenMANIPULATOR-X gripper library uses 0.015 m per radian).
@@ -64,7 +68,7 @@ def parse_ids(text: str) -> list[int]:
     return ids
 
 
-def driven_joints(model, only: list[str] | None = None) -> list[int]:
+def driven_joints(model: Model, only: list[str] | None = None) -> list[int]:
     """Skeleton indices of the joints a servo drives: moving, not mimics, chain order;
     only: just these of them (a ConfigError names any other)."""
     sk = model.skeleton
@@ -89,7 +93,7 @@ def _fmt(x: float) -> str:
 
 
 def joint_map_text(
-    model,
+    model: Model,
     ids: list[int],
     *,
     servo: str = "XM430-W350",
@@ -217,7 +221,7 @@ def joint_map_text(
 
 
 def write_joint_map(
-    model, ids, out: Path, *, force: bool = False, package_paths=None, **options
+    model: Model, ids, out: Path, *, force: bool = False, package_paths=None, **options
 ) -> Path:
     """Write joint_map_text(model, ids, **options) to out, validated first. The model
     and package_paths ({NAME: folder}, written as [package_paths]) are named relative

@@ -27,12 +27,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 
 from twin.animation.clip import Clip
 from twin.animation.player import AnimationPlayer
 from twin.animation.skeleton import Pose, Skeleton
+from twin.ecs import Entity, World
 from twin.ecs.stages import SystemStage
 from twin.errors import HardwareError, TwinError
 from twin.hardware.config import ArmConfig
@@ -72,7 +74,7 @@ class HardwareSystem:
         baudrate: int | None = None,
         rate_hz: float | None = None,
         latency_ms: float | None = None,
-        rig=None,
+        rig: Entity | None = None,
         clock: Callable[[], float] = time.perf_counter,
         bus: ServoBus | None = None,
         reply_clock: Callable[[], float] | None = None,  # (tests) the bus port's reply clock
@@ -327,14 +329,32 @@ class HardwareSystem:
         """Drive toward this pose; it must be refreshed within watchdog_s."""
         self.controller.set_pose(pose)
 
-    def update(self, world, dt: float) -> None:
+    def update(self, world: World, dt: float) -> None:
         """ECS hook (order 60): publish the rig's animation; in mirror, pose the rig."""
         source = publish_rig(self, world)
         if source is not None:
             self.controller.source = source
 
 
-def publish_rig(hw, world) -> Source | None:
+class RigPublisher(Protocol):
+    """What publish_rig needs of a hardware system: a HardwareSystem, or an arm host's
+    client (ArmHostClient, which publishes to its host the same way)."""
+
+    rig: Entity | None
+
+    @property
+    def mode(self) -> Mode: ...
+    @property
+    def skeleton(self) -> Skeleton | None: ...
+    @property
+    def measured_pose(self) -> Pose | None: ...
+    @property
+    def clock(self) -> Callable[[], float]: ...
+
+    def bind(self, skeleton: Skeleton) -> None: ...
+
+
+def publish_rig(hw: RigPublisher, world: World) -> Source | None:
     """The ECS side of a hardware system (in this process or an arm host's client): find
     the rig, bind its skeleton, in mirror pose it from the measurement, else return what
     drive should play (the rig's playing clip, or its pose)."""

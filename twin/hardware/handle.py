@@ -12,6 +12,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from twin.animation.skeleton import Pose
+from twin.ecs import Entity, World
+from twin.hardware.drive.exit_policy import ExitSettings
 from twin.hardware.drive.measured import MeasuredState
 from twin.hardware.drive.states import DriveState, Mode
 
@@ -22,13 +24,18 @@ class ArmHandle(Protocol):
     drive and poses it in mirror) and a handle to start, switch, stop and read it.
 
     tracking_error is commanded minus measured per joint in joint units (rad for revolute,
-    m for prismatic joints), nan where unknown (not driving, no reading, no answer)."""
+    m for prismatic joints), nan where unknown (not driving, no reading, no answer);
+    tracking_error_deg is the error a status line shows, in degrees."""
 
     @property
     def order(self) -> int: ...
 
-    rig: int | None  # the entity whose Rig it drives or mirrors (None: the first found)
-    exit_action: str  # what stopping did (or will do) to the arm, in words
+    rig: Entity | None  # the entity whose Rig it drives or mirrors (None: the first found)
+
+    @property
+    def exit_action(self) -> str: ...  # what stopping did (or will do) to the arm, in words
+    @property
+    def config(self) -> ExitSettings: ...  # its ArmConfig; a remote arm's host applies its own
 
     @property
     def mode(self) -> Mode: ...
@@ -47,6 +54,8 @@ class ArmHandle(Protocol):
     @property
     def tracking_error(self) -> np.ndarray: ...
     @property
+    def tracking_error_deg(self) -> np.ndarray: ...
+    @property
     def cycles(self) -> int: ...
     @property
     def cycle_hz(self) -> float: ...
@@ -57,4 +66,4 @@ class ArmHandle(Protocol):
     def emergency_stop(self) -> list[int] | None: ...
     def recover(self) -> None: ...
     def servo_name(self, servo_id: int | None) -> str: ...
-    def update(self, world, dt: float) -> None: ...
+    def update(self, world: World, dt: float) -> None: ...

@@ -9,13 +9,16 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from twin.animation.clip import Clip, Interpolation, Track, ValueKind
 from twin.errors import HardwareError
 from twin.hardware.drive.states import DriveState, Mode
+
+if TYPE_CHECKING:
+    from twin.hardware.ecs_adapter import HardwareSystem
 
 
 @dataclass(frozen=True)
@@ -39,6 +42,7 @@ class HostedArm(Protocol):
     @property
     def fault(self) -> str | None: ...
     def wait_reading(self, after: int, timeout: float) -> Reading | None: ...
+    def latest(self) -> Reading | None: ...
     def drive(self) -> None: ...
     def mirror(self) -> None: ...
     def set_target(self, values: np.ndarray) -> None: ...
@@ -51,7 +55,7 @@ class HostedArm(Protocol):
 class HardwareArm:
     """HostedArm over a started HardwareSystem (with a skeleton bound)."""
 
-    def __init__(self, hw):
+    def __init__(self, hw: HardwareSystem):
         self.hw = hw
         self.joint_map = hw.joint_map
         self.joint_names = list(hw.joint_names)
@@ -60,7 +64,7 @@ class HardwareArm:
         self._reading: Reading | None = None
         hw.on_cycle = self._on_cycle
 
-    def _on_cycle(self, hw) -> None:
+    def _on_cycle(self, hw: HardwareSystem) -> None:
         ticks = hw.present_ticks
         jm = self.joint_map
         reading = Reading(

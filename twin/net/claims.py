@@ -12,10 +12,14 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import zenoh
 
 from twin.errors import TwinError
+
+if TYPE_CHECKING:
+    from twin.net.arm import HostedArm
 
 DRIVER_LEASE_S = 2.0  # renewals come every 0.25 s; a loaded peer may be late
 
@@ -38,7 +42,7 @@ class DriveClaims:
 
     def __init__(
         self,
-        arm,
+        arm: HostedArm,
         log: Callable[[str], None],
         refuse: Callable[[tuple, str], None],
         on_claimed: Callable[[], None],

@@ -8,6 +8,7 @@ a clip of joint values, for `twin drive --from-mcap`."""
 from __future__ import annotations
 
 import threading
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -66,7 +67,7 @@ class McapRecorder:
         return self.path
 
 
-def clip_from_mcap(path: str | Path, joint_types: dict[str, str]) -> Clip:
+def clip_from_mcap(path: str | Path, joint_types: Mapping[str, str]) -> Clip:
     """The commanded joint states of a recording (the measured ones when it has none) as a
     clip of joint values over the recording's time."""
     from mcap.reader import make_reader

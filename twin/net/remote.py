@@ -20,6 +20,7 @@ import numpy as np
 import zenoh
 
 from twin.animation.skeleton import Pose, Skeleton
+from twin.ecs import Entity, World
 from twin.ecs.stages import SystemStage
 from twin.errors import HardwareError
 from twin.hardware.config import OnExit
@@ -77,12 +78,12 @@ class RemoteArm:
     def __init__(
         self,
         connect: list[str],
-        skeleton=None,
+        skeleton: Skeleton | None = None,
         *,
         domain: int = 0,
         role: str = "twin",
         zenoh_config=None,
-        rig=None,
+        rig: Entity | None = None,
     ):
         self.where = ", ".join(connect)
         self.session = open_session((), connect, zenoh_config)
@@ -313,7 +314,7 @@ class RemoteArm:
 
     # ------------------------------------------------------------------ ECS hook
 
-    def update(self, world, dt: float) -> None:
+    def update(self, world: World, dt: float) -> None:
         from twin.scene.components import Rig
 
         if self.rig is None:

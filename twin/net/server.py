@@ -23,7 +23,7 @@ from twin.animation.clip import ClipError
 from twin.animation.player import LOOP_MODES, LoopMode
 from twin.errors import TwinError
 from twin.net import rmw, topics
-from twin.net.arm import require_known, trajectory_clip
+from twin.net.arm import HostedArm, require_known, trajectory_clip
 from twin.net.claims import DriveClaims
 from twin.net.node import RosNode
 
@@ -35,8 +35,8 @@ def _log_stderr(message: str) -> None:
 
 
 class ArmServer:
-    def __init__(self, arm, session: zenoh.Session, domain: int = 0, publish_hz: float = 100.0,
-                 log=_log_stderr):  # fmt: skip
+    def __init__(self, arm: HostedArm, session: zenoh.Session, domain: int = 0,
+                 publish_hz: float = 100.0, log=_log_stderr):  # fmt: skip
         if not 0 < publish_hz <= 1000:
             raise TwinError(f"--publish-hz {publish_hz:g}: must be in (0, 1000]")
         self.arm = arm
@@ -228,7 +228,7 @@ class ArmServer:
             who = d.name if d is not None else f"ROS peer (GID {gid.hex() if gid else '?'})"
 
         def start() -> None:
-            if self.arm.mode != "drive" or self.arm.state not in ("running", "hold"):
+            if self.arm.mode != "drive" or not self.arm.state.streaming:
                 if self.arm.state.faulted:
                     self.log(f"refused: joint trajectory from {who}: the arm is {self.arm.state}")
                     return

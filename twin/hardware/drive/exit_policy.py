@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
+from typing import Protocol
 
 from twin.exit_guard import is_emergency_stop
 from twin.hardware.config import ArmConfig, OnExit
@@ -46,6 +47,29 @@ def apply_on_exit(bus: ServoBus, config: ArmConfig, hold: bool) -> tuple[str, li
     return HOLDING, unconfirmed
 
 
+class ExitSettings(Protocol):
+    """What ending an arm reads of its config: its on_exit (an OnExit) and every servo id.
+    An ArmConfig has them; so does the stand-in of an arm whose host applies its own."""
+
+    @property
+    def on_exit(self) -> str: ...
+    @property
+    def servo_ids(self) -> list[int]: ...
+
+
+class EndableArm(Protocol):
+    """What end_hardware needs of an arm (every ArmHandle has it)."""
+
+    @property
+    def config(self) -> ExitSettings: ...
+    @property
+    def exit_action(self) -> str: ...
+
+    def stop(self) -> list[int] | None: ...
+    def emergency_stop(self) -> list[int] | None: ...
+    def servo_name(self, servo_id: int | None) -> str: ...
+
+
 class ExitKind(Enum):
     EMERGENCY_STOP = "emergency stop"  # torque off on every servo, whatever on_exit says
     ON_EXIT = "on_exit"  # the config's on_exit
@@ -65,8 +89,8 @@ class ExitOutcome:
     servo: Callable[[int], str]
 
 
-def end_hardware(hw, exc: BaseException | None = None) -> ExitOutcome:
-    """End a hardware system (HardwareSystem, ArmHostClient) as the process ends.
+def end_hardware(hw: EndableArm, exc: BaseException | None = None) -> ExitOutcome:
+    """End an arm (an ArmHandle: HardwareSystem, ArmHostClient, RemoteArm) as the process ends.
 
     exc is what ends it: Ctrl-C is an emergency stop (torque off, whatever on_exit says,
     even while connecting); anything else (SIGTERM, SIGHUP, an error, the end of the
@@ -81,7 +105,5 @@ def end_hardware(hw, exc: BaseException | None = None) -> ExitOutcome:
     else:
         unconfirmed = hw.stop()
         kind, action = ExitKind.ON_EXIT, hw.exit_action
-    # servo naming is looked up only when a servo is named: a remote arm has no bus
-    return ExitOutcome(
-        kind, action, tuple(hw.config.servo_ids), unconfirmed, lambda sid: hw.bus.servo(sid)
-    )
+    # servo_name is the bus's naming (HardwareSystem, ArmHostClient); a remote arm names ids
+    return ExitOutcome(kind, action, tuple(hw.config.servo_ids), unconfirmed, hw.servo_name)

@@ -42,6 +42,11 @@ class DriveState(StrEnum):
         recovery streams again."""
         return self in _FAULTED
 
+    @property
+    def streaming(self) -> bool:
+        """Driving or reading the servos: running, or holding after the source went quiet."""
+        return self in _STREAMING
+
 
 class Event(Enum):
     DRIVE_STARTED = "drive started"  # torque on, ramp reset from present positions

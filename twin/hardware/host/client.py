@@ -23,6 +23,7 @@ import numpy as np
 
 from twin.animation.clip import Clip
 from twin.animation.skeleton import Pose, Skeleton
+from twin.ecs import Entity, World
 from twin.ecs.stages import SystemStage
 from twin.errors import HardwareError
 from twin.hardware.config import ArmConfig
@@ -62,7 +63,7 @@ class ArmHostClient(HostStatusView):
         rate_hz: float | None = None,
         latency_ms: float | None = None,
         realtime: str | None = None,
-        rig=None,
+        rig: Entity | None = None,
         clock: Callable[[], float] = time.perf_counter,
     ):
         self.config = config
@@ -275,7 +276,7 @@ class ArmHostClient(HostStatusView):
             key, clip, src.wall, src.playhead, src.speed, src.playing, src.loop, src.expires
         )
 
-    def update(self, world, dt: float) -> None:
+    def update(self, world: World, dt: float) -> None:
         """ECS hook (order 60): publish the rig's animation to the host; in mirror, pose the
         rig from the measurement; hand finished cycles to on_cycle."""
         source = publish_rig(self, world)
@@ -344,7 +345,13 @@ class ArmHostClient(HostStatusView):
         return tracking_error(self.joint_map, now[0], now[1], now[2].astype(bool), streaming)
 
 
-def make_hardware(config: ArmConfig, skeleton=None, *, process: bool | None = None, **kwargs):
+def make_hardware(
+    config: ArmConfig,
+    skeleton: Skeleton | None = None,
+    *,
+    process: bool | None = None,
+    **kwargs,
+) -> HardwareSystem | ArmHostClient:
     """The arm's hardware system: served by an arm host process (process=True, what the
     commands use) or a HardwareSystem in this process (tests, the library API). With
     process=None the host is used unless a simulator serves the port from a thread of this

@@ -8,11 +8,15 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from multiprocessing import shared_memory
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from twin.errors import HardwareError
 from twin.hardware.drive.states import DriveState, Mode
+
+if TYPE_CHECKING:
+    from twin.hardware.ecs_adapter import HardwareSystem
 
 RING = 1024  # cycles kept for a recorder between two reads
 FAULT_BYTES = 4096
@@ -49,7 +53,7 @@ class StatusBlock:
         return (StatusBlock.HEADER + 4 * n + RING * (StatusBlock.ROW + 3 * n)) * 8 + FAULT_BYTES
 
     # writer side
-    def write(self, hw, record: bool) -> None:
+    def write(self, hw: HardwareSystem, record: bool) -> None:
         h = self.header
         h[self.SEQ] += 1  # odd: being written
         h[self.CYCLES] = hw.cycles

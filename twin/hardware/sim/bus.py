@@ -14,11 +14,15 @@ import threading
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from twin.hardware.dxl import packet as p
 from twin.hardware.sim.chain import Chain, Reply
 from twin.hardware.sim.instructions import HANDLERS
 from twin.hardware.sim.servo import Clock, SimServo
+
+if TYPE_CHECKING:
+    from twin.hardware.arm_config import ArmConfig
 
 DEFAULT_IDS = (11, 12, 13, 14, 15)  # the OpenMANIPULATOR-X
 DEFAULT_MODEL = "XM430-W350"
@@ -301,9 +305,9 @@ def make_bus(
     return bus
 
 
-def make_bus_for_config(config, baudrate: int | None = None, **kwargs) -> SimBus:
-    """A bus with the servos of an arm config (anything with ``.baudrate`` and ``.joints``
-    whose items have ``.servo_id`` and ``.model``, like twin.hardware.config.ArmConfig).
+def make_bus_for_config(config: ArmConfig, baudrate: int | None = None, **kwargs) -> SimBus:
+    """A bus with the servos of an arm config (its ``.baudrate``, and its ``.joints``'
+    ``.servo_id`` and ``.model``).
     Each servo starts at its joint's ``zero_offset_ticks`` (the rest pose) where given."""
     joints = list(config.joints)
     kwargs.setdefault(
