@@ -34,6 +34,12 @@ def layers() -> list[list[str]]:
     return [[p.strip() for p in row.split("|")] for row in contract["layers"]]
 
 
+def ignored_imports() -> list[str]:
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    contract = next(c for c in config["contracts"] if c["name"] == CONTRACT)
+    return list(contract.get("ignore_imports", []))
+
+
 def lines_of(package: str) -> int:
     path = ROOT / Path(*package.split("."))
     files = list(path.rglob("*.py")) if path.is_dir() else [path.with_suffix(".py")]
@@ -89,9 +95,11 @@ def draw(out: Path) -> None:
                                 connectionstyle="arc3,rad=0.08")  # fmt: skip
         ax.add_patch(arrow)
     upward = [f"{a} -> {b}" for (a, b) in counts if centre[b][1] >= centre[a][1]]
+    declared = ", ".join(ignored_imports()) or "none"
     ax.text(0.5, -0.45, "arrows: imports between packages, drawn from the code's real import graph "
-            "(grimp; imports inside functions count), thicker = more; a red arrow would be an "
-            "import upward or sideways" + (f": {', '.join(upward)}" if upward else " (none)"),
+            "(grimp; imports inside functions count), thicker = more; red: an import upward or "
+            "sideways" + (f" ({', '.join(upward)})" if upward else " (none)") + "; the contract's "
+            f"declared exceptions: {declared}",
             fontsize=8, color="#333", wrap=True)  # fmt: skip
     ax.set_title("twin's layers (pyproject.toml's import-linter contract): each imports only "
                  "from the rows below it", fontsize=11)  # fmt: skip
