@@ -97,6 +97,6 @@ def confirmed_exit_status(hw: LocalArm, status: int) -> int:
     """status, or 1 (with a warning naming them) when servos did not confirm on_exit."""
     if hw.exit_unconfirmed:
         report_exit(f"on_exit: {hw.exit_action}", hw.config.servo_ids, hw.exit_unconfirmed,
-                     hw.bus.servo)  # fmt: skip
+                     hw.servo_name)  # fmt: skip
         return 1
     return status

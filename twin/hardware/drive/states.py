@@ -128,7 +128,7 @@ class DriveStateMachine:
     @property
     def streaming(self) -> bool:
         """Drive mode sending goals (running or holding)."""
-        return self.mode is Mode.DRIVE and self.state in _STREAMING
+        return self.mode is Mode.DRIVE and self.state.streaming
 
     @property
     def active(self) -> bool:
@@ -137,4 +137,4 @@ class DriveStateMachine:
 
     @property
     def faulted(self) -> bool:
-        return self.state in _FAULTED
+        return self.state.faulted

@@ -31,7 +31,7 @@ from twin.hardware.drive.joint_map import JointMap
 from twin.hardware.drive.measured import MeasuredState, tracking_error
 from twin.hardware.drive.playback import Playback, Source
 from twin.hardware.drive.safety import GoalLimiter
-from twin.hardware.drive.states import DriveState, Mode, parse_mode
+from twin.hardware.drive.states import Mode, parse_mode
 from twin.hardware.dxl.link import PortNames
 from twin.hardware.dxl.port import served_port_factory
 from twin.hardware.dxl.port_lock import command_line
@@ -339,9 +339,8 @@ class ArmHostClient(HostStatusView):
         if status is None:
             return np.full(len(self.joint_names), np.nan)
         header, now = status[0], status[1]
-        streaming = MODES[int(header[StatusBlock.MODE])] is Mode.DRIVE and STATES[
-            int(header[StatusBlock.STATE])
-        ] in (DriveState.RUNNING, DriveState.HOLD)
+        mode, state = MODES[int(header[StatusBlock.MODE])], STATES[int(header[StatusBlock.STATE])]
+        streaming = mode is Mode.DRIVE and state.streaming
         return tracking_error(self.joint_map, now[0], now[1], now[2].astype(bool), streaming)
 
 
