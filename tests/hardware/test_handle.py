@@ -5,6 +5,7 @@ on simulated servos, giving the same answers in the same units."""
 from __future__ import annotations
 
 import contextlib
+import functools
 
 import numpy as np
 import pytest
@@ -43,17 +44,9 @@ def _sim_values(sim) -> np.ndarray:
 
 
 @contextlib.contextmanager
-def _local(sim):
-    hw = HardwareSystem(CONFIG, omx_skeleton(), port=sim.device, latency_ms=100)
-    try:
-        yield hw, lambda: hw.set_pose(JOINTS.pose_from_values(TARGET))
-    finally:
-        hw.stop()
-
-
-@contextlib.contextmanager
-def _host(sim):
-    hw = ArmHostClient(CONFIG, omx_skeleton(), port=sim.device, latency_ms=100)
+def _on_port(kind: type[HardwareSystem] | type[ArmHostClient], sim):
+    """A handle whose bus loop is in this process or in an arm host, on sim's port."""
+    hw = kind(CONFIG, omx_skeleton(), port=sim.device, latency_ms=100)
     try:
         yield hw, lambda: hw.set_pose(JOINTS.pose_from_values(TARGET))
     finally:
@@ -83,7 +76,11 @@ def _remote(sim):
         yield remote, lambda: remote.send_values(CONFIG.joint_names, TARGET)
 
 
-KINDS = {"in process": _local, "arm host": _host, "served": _remote}
+KINDS = {
+    "in process": functools.partial(_on_port, HardwareSystem),
+    "arm host": functools.partial(_on_port, ArmHostClient),
+    "served": _remote,
+}
 
 
 def _script(kind: str) -> dict:
