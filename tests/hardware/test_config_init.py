@@ -16,10 +16,11 @@ from tests.hardware.kit import wait_until
 from tests.kit import CONFIG, DESCRIPTIONS
 from twin.animation.clipfile import load_clip
 from twin.assets import load_model
+from twin.cli.config import parse_ids
 from twin.cli.main import main
 from twin.errors import ConfigError
 from twin.hardware.config import load_config
-from twin.hardware.config_init import joint_map_text, parse_ids, write_joint_map
+from twin.hardware.config_init import joint_map_text, write_joint_map
 from twin.hardware.drive.joint_map import JointMap
 
 SIX_ARM = DESCRIPTIONS / "six_arm.urdf"

@@ -10,7 +10,8 @@ from pathlib import Path
 from twin.assets.packages import parse_package_paths
 from twin.cli.args import add_package_path_argument, load_model_arg
 from twin.cli.checks import baud_rate
-from twin.hardware.config_init import driven_joints, parse_ids, write_joint_map
+from twin.errors import ConfigError
+from twin.hardware.config_init import driven_joints, write_joint_map
 
 
 def register(sub) -> None:
@@ -74,3 +75,24 @@ def run_init(args: argparse.Namespace) -> int:
     pairs = ", ".join(f"{n}={i}" for n, i in zip(joints, ids, strict=True))
     print(f"wrote {out}: {len(joints)} joints ({pairs})", file=sys.stderr)
     return 0
+
+
+def parse_ids(text: str) -> list[int]:
+    """'11,12,13' or '11-15' → servo ids, each 0..252, no repeats."""
+    ids: list[int] = []
+    for part in filter(None, (p.strip() for p in str(text).split(","))):
+        lo, sep, hi = part.partition("-")
+        try:
+            span = range(int(lo), int(hi) + 1) if sep else [int(part)]
+        except ValueError:
+            raise ConfigError(f"--ids: {part!r} is not an id or a range like 11-15") from None
+        ids.extend(span)
+    if not ids:
+        raise ConfigError("--ids: give one servo id per joint, e.g. --ids 11,12,13")
+    bad = [i for i in ids if not 0 <= i <= 252]
+    if bad:
+        raise ConfigError(f"--ids: servo ids are 0..252, got {bad[0]}")
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        raise ConfigError(f"--ids: id {dup[0]} is given twice")
+    return ids

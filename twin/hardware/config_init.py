@@ -47,27 +47,6 @@ def servo_top_speed_deg_s(servo: str) -> float:
         ) from None
 
 
-def parse_ids(text: str) -> list[int]:
-    """'11,12,13' or '11-15' → servo ids, each 0..252, no repeats."""
-    ids: list[int] = []
-    for part in filter(None, (p.strip() for p in str(text).split(","))):
-        lo, sep, hi = part.partition("-")
-        try:
-            span = range(int(lo), int(hi) + 1) if sep else [int(part)]
-        except ValueError:
-            raise ConfigError(f"--ids: {part!r} is not an id or a range like 11-15") from None
-        ids.extend(span)
-    if not ids:
-        raise ConfigError("--ids: give one servo id per joint, e.g. --ids 11,12,13")
-    bad = [i for i in ids if not 0 <= i <= 252]
-    if bad:
-        raise ConfigError(f"--ids: servo ids are 0..252, got {bad[0]}")
-    dup = sorted({i for i in ids if ids.count(i) > 1})
-    if dup:
-        raise ConfigError(f"--ids: id {dup[0]} is given twice")
-    return ids
-
-
 def driven_joints(model: Model, only: list[str] | None = None) -> list[int]:
     """Skeleton indices of the joints a servo drives: moving, not mimics, chain order;
     only: just these of them (a ConfigError names any other)."""
