@@ -8,6 +8,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import grimp
 import pytest
 
 from tests.kit import PACKAGE
@@ -29,107 +30,36 @@ def _modules() -> dict[str, Path]:
 MODULES = _modules()
 
 
-def _resolve(name: str) -> str | None:
-    """The module of twin that `name` (a module or a name in one) is, or None."""
-    while name and name not in MODULES:
-        name = name.rpartition(".")[0]
-    return name or None
-
-
-def import_graph() -> dict[str, set[str]]:
-    """Every module's imports of twin's modules, wherever in the file they stand: at the
-    top, inside functions, under TYPE_CHECKING. `from a import b` counts as an import of
-    the module a.b where b is one, else of a."""
-    graph: dict[str, set[str]] = {}
-    for name, path in MODULES.items():
-        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-        targets: set[str] = set()
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.Import):
-                targets.update(a.name for a in node.names)
-            elif isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                    module = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    module = node.module or ""
-                for a in node.names:
-                    sub = f"{module}.{a.name}"
-                    targets.add(sub if sub in MODULES else module)
-        graph[name] = {m for t in targets if (m := _resolve(t)) and m != name}
-    return graph
-
-
-def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
-    """The strongly connected components of more than one module (Tarjan's algorithm,
-    iterative: the graph is deep enough to matter)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on_stack: set[str] = set()
-    found: list[list[str]] = []
-    for root in graph:
-        if root in index:
-            continue
-        work = [(root, iter(sorted(graph[root])))]
-        index[root] = low[root] = len(index)
-        stack.append(root)
-        on_stack.add(root)
-        while work:
-            node, edges = work[-1]
-            for nxt in edges:
-                if nxt not in index:
-                    index[nxt] = low[nxt] = len(index)
-                    stack.append(nxt)
-                    on_stack.add(nxt)
-                    work.append((nxt, iter(sorted(graph[nxt]))))
-                    break
-                if nxt in on_stack:
-                    low[node] = min(low[node], index[nxt])
-            else:
-                work.pop()
-                if work:
-                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
-                if low[node] == index[node]:
-                    component = []
-                    while True:
-                        member = stack.pop()
-                        on_stack.discard(member)
-                        component.append(member)
-                        if member == node:
-                            break
-                    if len(component) > 1:
-                        found.append(sorted(component))
+def import_cycles(package: str) -> list[tuple[str, ...]]:
+    """Every import a -> b of package's modules that b imports back, directly or through
+    others: (a, b, ..., a). grimp, which import-linter uses, reads every import statement
+    of a module, inside functions and under TYPE_CHECKING too."""
+    graph = grimp.build_graph(package, cache_dir=None)
+    found = []
+    for importer in sorted(graph.modules):
+        for imported in sorted(graph.find_modules_directly_imported_by(importer)):
+            back = graph.find_shortest_chain(importer=imported, imported=importer)
+            if back:
+                found.append((importer, *back))
     return found
 
 
-def test_the_cycle_finder_finds_a_cycle_through_a_function_level_import():
-    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
-    assert cycles(graph) == [["a", "b", "c"]]
-    assert cycles({"a": {"b"}, "b": set()}) == []
-
-
-def test_the_graph_counts_imports_inside_functions():
-    graph = import_graph()
-    # twin.cli.main imports its command modules by name, but the entry point is real
-    assert "twin.errors" in graph["twin.cli.main"]
-    lazy = [
-        name
-        for name, path in MODULES.items()
-        for node in ast.walk(ast.parse(path.read_text()))
-        if isinstance(node, ast.FunctionDef)
-        and any(
-            isinstance(n, ast.ImportFrom) and (n.module or "").startswith("twin")
-            for n in ast.walk(node)
-        )
-    ]
-    assert lazy, "some module imports inside a function (the graph must see those)"
-    for name in lazy[:5]:
-        assert graph[name], name
+def test_the_cycle_finder_finds_a_cycle_through_a_function_level_import(tmp_path, monkeypatch):
+    pkg = tmp_path / "looped"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from looped import b\n")
+    (pkg / "b.py").write_text("def f():\n    from looped import c\n")
+    (pkg / "c.py").write_text("import looped.a\n")
+    (pkg / "d.py").write_text("import looped.a\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    found = import_cycles("looped")
+    assert ("looped.a", "looped.b", "looped.c", "looped.a") in found
+    assert not any("looped.d" in cycle for cycle in found)
 
 
 def test_no_import_cycle_between_modules():
-    assert cycles(import_graph()) == []
+    assert import_cycles("twin") == []
 
 
 def _calls_print(tree: ast.AST) -> list[int]:
